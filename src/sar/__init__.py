@@ -1,0 +1,29 @@
+"""SAR: Synergistic Action Representation (Berg, Caggiano, Kumar, RSS 2023).
+
+Fit muscle synergies on activations recorded from a "play" policy (:class:`SynergyBasis`), then let RL act
+in synergy space (:class:`SynergyActionWrapper`). Importing ``sar`` has no side effects.
+"""
+
+from sar.activations import ActivationSet, Probe, probe_for, record_activations
+from sar.actuation import ActionTransform, probe_transform
+from sar.synergies import Decoding, Space, SynergyBasis, n_for_vaf, vaf_curve
+from sar.wrappers import SynergyActionWrapper, blend
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ActionTransform",
+    "ActivationSet",
+    "Decoding",
+    "Probe",
+    "Space",
+    "SynergyActionWrapper",
+    "SynergyBasis",
+    "__version__",
+    "blend",
+    "n_for_vaf",
+    "probe_for",
+    "probe_transform",
+    "record_activations",
+    "vaf_curve",
+]

@@ -1,0 +1,246 @@
+"""Record the data synergies are fitted on: (frames x muscles) activations from rollouts of any policy.
+
+Paper, Sec. "Synergy Acquisition": after the play phase, muscle activation time series are recorded from
+the play policy. Which quantity is recorded depends on the env family (:func:`probe_for`): MuJoCo's muscle
+activation states ``data.act`` where the model has muscles, the applied actions otherwise (robots).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from tqdm.auto import tqdm
+
+from sar._npz import read_npz, write_npz
+from sar.envs import env_id, make_env
+from sar.policies import PolicyLike, describe_policy, resolve_policy
+from sar.synergies import as_enum
+
+FORMAT_VERSION = 1
+FILE_KIND = "activations"
+_UNSTABLE = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+)
+
+
+class Probe(StrEnum):
+    """What is recorded per frame."""
+
+    MUSCLE = "muscle-activation"
+    """``data.act``: muscle activations in [0, 1], one per muscle (MyoSuite)."""
+    ACTION = "action"
+    """The action the env received, clipped to its bounds (robots: joint targets, torques)."""
+
+
+def probe_for(env: gym.Env) -> Probe:
+    """The probe of ``env``'s family: muscle activations when its MuJoCo model has activation states
+    for every actuator, the applied actions when it has none."""
+    model = getattr(env.unwrapped, "model", None)
+    na = int(getattr(model, "na", 0) or 0)
+    if na == 0:
+        return Probe.ACTION
+    n_act = int(np.prod(env.action_space.shape))
+    if na != n_act:
+        raise ValueError(
+            f"{env_id(env)} has {na} activation states for {n_act} actions; sar supports all-muscle or "
+            "muscle-free action spaces (pass probe='action' to record actions instead)"
+        )
+    return Probe.MUSCLE
+
+
+def unstable_warnings(env: gym.Env) -> int:
+    """Count of MuJoCo's bad qacc / qvel / qpos warnings since the data was last reset (0 if not MuJoCo)."""
+    data = getattr(env.unwrapped, "data", None)
+    if data is None or not hasattr(data, "warning"):
+        return 0
+    return int(sum(data.warning[int(w)].number for w in _UNSTABLE))
+
+
+@dataclass(frozen=True, eq=False)
+class ActivationSet:
+    """Recorded frames with their episodes.
+
+    ``frames`` (F x M) float32; ``episode_returns`` (E,) and ``episode_lengths`` (E,) of the kept episodes,
+    whose lengths sum to F; ``info`` holds the env id, probe, seed, policy and the counts of dropped
+    (unstable, filtered) episodes.
+    """
+
+    frames: np.ndarray
+    episode_returns: np.ndarray
+    episode_lengths: np.ndarray
+    env_id: str
+    probe: Probe
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.frames.ndim != 2:
+            raise ValueError(f"frames must be 2-D (frames x muscles); got shape {self.frames.shape}")
+        if self.episode_returns.shape != self.episode_lengths.shape:
+            raise ValueError("episode_returns and episode_lengths must have one entry per episode")
+        if int(self.episode_lengths.sum()) != self.frames.shape[0]:
+            raise ValueError(
+                f"episode lengths sum to {int(self.episode_lengths.sum())}, not {self.frames.shape[0]} frames"
+            )
+
+    @property
+    def n_muscles(self) -> int:
+        return int(self.frames.shape[1])
+
+    def episodes(self) -> list[np.ndarray]:
+        """The frames split per episode."""
+        return np.split(self.frames, np.cumsum(self.episode_lengths)[:-1])
+
+    def save(self, path: str | Path) -> Path:
+        header = {
+            "kind": FILE_KIND,
+            "format_version": FORMAT_VERSION,
+            "env_id": self.env_id,
+            "probe": self.probe.value,
+            "frames": int(self.frames.shape[0]),
+            "muscles": self.n_muscles,
+            **self.info,
+        }
+        arrays = {
+            "frames": self.frames,
+            "episode_returns": self.episode_returns,
+            "episode_lengths": self.episode_lengths,
+        }
+        return write_npz(path, header, arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> ActivationSet:
+        header, arrays = read_npz(
+            path,
+            kind=FILE_KIND,
+            max_version=FORMAT_VERSION,
+            required=("frames", "episode_returns", "episode_lengths"),
+        )
+        reserved = {"kind", "format_version", "env_id", "probe", "frames", "muscles"}
+        try:
+            return cls(
+                frames=arrays["frames"],
+                episode_returns=arrays["episode_returns"],
+                episode_lengths=arrays["episode_lengths"].astype(np.int64),
+                env_id=str(header.get("env_id")),
+                probe=as_enum(Probe, header.get("probe"), "probe"),
+                info={k: v for k, v in header.items() if k not in reserved},
+            )
+        except ValueError as exc:
+            raise ValueError(f"{path}: inconsistent activation file ({exc})") from exc
+
+
+def record_activations(
+    env: gym.Env | str,
+    policy: PolicyLike = "random",
+    episodes: int = 10,
+    seed: int = 0,
+    *,
+    keep_percentile: float | None = None,
+    deterministic: bool = True,
+    probe: Probe | str | None = None,
+    algo: str = "sac",
+    progress: bool = True,
+) -> ActivationSet:
+    """Roll out ``policy`` for ``episodes`` episodes and record one frame per env step.
+
+    Args:
+        env: an env, or a registered id (MyoSuite ids register when myosuite is imported).
+        policy: 'random', a path to a saved SB3 model, an object with ``predict``, or ``obs -> action``.
+        episodes: number of episodes to roll out (before dropping any).
+        seed: seeds the first reset (later resets continue the env's RNG) and the random policy.
+        keep_percentile: if given (0-100), keep only episodes whose return is at least this percentile of
+            the recorded returns. The reference tutorial keeps those above the 80th percentile of 100
+            separate preview episodes; here the threshold comes from the recorded episodes themselves.
+        deterministic: passed to a model's ``predict``.
+        probe: override the family's probe (:func:`probe_for`).
+        algo: algorithm of a model given by path.
+        progress: show a progress bar.
+
+    Episodes in which MuJoCo reported an unstable simulation (bad qacc/qvel/qpos, after which it resets
+    the state itself) or that produced non-finite frames are dropped whole and counted in
+    ``info['unstable_episodes']``.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer; got {episodes!r}")
+    if keep_percentile is not None and not 0.0 <= keep_percentile <= 100.0:
+        raise ValueError(f"keep_percentile must lie in [0, 100]; got {keep_percentile}")
+    own_env = isinstance(env, str)
+    if own_env:
+        env = make_env(env)
+    assert isinstance(env, gym.Env)
+    try:
+        chosen = probe_for(env) if probe is None else as_enum(Probe, probe, "probe")
+        act = resolve_policy(policy, env, seed=seed, deterministic=deterministic, algo=algo)
+        space = env.action_space
+        kept_frames: list[np.ndarray] = []
+        returns: list[float] = []
+        lengths: list[int] = []
+        unstable = 0
+        bar = tqdm(
+            range(episodes), desc=f"collect {env_id(env)}", unit="ep", disable=not progress, leave=False
+        )
+        for episode in bar:
+            obs, _ = env.reset(seed=seed if episode == 0 else None)
+            base_warnings = unstable_warnings(env)
+            frames: list[np.ndarray] = []
+            total, broken, done = 0.0, False, False
+            while not done:
+                action = np.asarray(act(obs))
+                obs, reward, terminated, truncated, _ = env.step(action)
+                if chosen is Probe.MUSCLE:
+                    frame = np.array(env.unwrapped.data.act, dtype=np.float64)
+                else:
+                    frame = np.clip(action.astype(np.float64).reshape(-1), space.low, space.high)
+                if unstable_warnings(env) > base_warnings or not np.all(np.isfinite(frame)):
+                    broken = True
+                    break
+                frames.append(frame)
+                total += float(reward)
+                done = bool(terminated or truncated)
+            if broken or not frames:
+                unstable += int(broken)
+                continue
+            kept_frames.append(np.stack(frames))
+            returns.append(total)
+            lengths.append(len(frames))
+            bar.set_postfix(frames=sum(lengths), unstable=unstable)
+        bar.close()
+        if not kept_frames:
+            raise ValueError(f"all {episodes} episodes were unstable; nothing was recorded")
+        returns_arr = np.asarray(returns)
+        keep = np.ones(len(returns), dtype=bool)
+        threshold = None
+        if keep_percentile is not None:
+            threshold = float(np.percentile(returns_arr, keep_percentile))
+            keep = returns_arr >= threshold
+        frames_arr = np.concatenate([f for f, k in zip(kept_frames, keep, strict=True) if k]).astype(
+            np.float32
+        )
+        return ActivationSet(
+            frames=frames_arr,
+            episode_returns=returns_arr[keep],
+            episode_lengths=np.asarray(lengths, dtype=np.int64)[keep],
+            env_id=str(env_id(env)),
+            probe=chosen,
+            info={
+                "seed": int(seed),
+                "episodes_requested": int(episodes),
+                "unstable_episodes": int(unstable),
+                "filtered_episodes": int((~keep).sum()),
+                "keep_percentile": keep_percentile,
+                "return_threshold": threshold,
+                "policy": describe_policy(policy, act),
+                "deterministic": bool(deterministic),
+            },
+        )
+    finally:
+        if own_env:
+            env.close()

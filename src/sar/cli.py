@@ -1,0 +1,247 @@
+"""The ``sar`` command: collect activations, fit a basis, inspect files, roll out a wrapped env.
+
+Every user error (bad path, corrupt file, bad numbers) ends with one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+app = typer.Typer(
+    help="SAR: learn muscle synergies from play and use them as an RL action space.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+class SpaceOpt(StrEnum):
+    activation = "activation"
+    action = "action"
+
+
+class DecodingOpt(StrEnum):
+    inverse = "inverse"
+    direct = "direct"
+
+
+class WhitenOpt(StrEnum):
+    unit_variance = "unit-variance"
+    arbitrary_variance = "arbitrary-variance"
+
+
+def _echo(line: str = "") -> None:
+    typer.echo(line)
+
+
+@app.command()
+def collect(
+    env_id: Annotated[str, typer.Argument(help="Gymnasium id, e.g. myoHandReorient8-v0")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="where to write the activations .npz")],
+    policy: Annotated[str, typer.Option(help="'random' or a saved SB3 model .zip")] = "random",
+    episodes: Annotated[int, typer.Option(min=1, help="episodes to roll out")] = 10,
+    seed: Annotated[int, typer.Option(help="seed of the first reset and of the random policy")] = 0,
+    keep_percentile: Annotated[
+        float | None, typer.Option(min=0, max=100, help="keep episodes with return >= this percentile")
+    ] = None,
+    stochastic: Annotated[bool, typer.Option(help="sample a model's actions instead of its mean")] = False,
+    algo: Annotated[str, typer.Option(help="algorithm of a model given by path: sac, tqc, td3, ppo")] = "sac",
+) -> None:
+    """Roll out a policy and record one activation frame per env step."""
+    from sar.activations import record_activations
+
+    acts = record_activations(
+        env_id,
+        policy,
+        episodes,
+        seed,
+        keep_percentile=keep_percentile,
+        deterministic=not stochastic,
+        algo=algo,
+        progress=sys.stderr.isatty(),
+    )
+    path = acts.save(output)
+    info = acts.info
+    _echo(
+        f"recorded {acts.frames.shape[0]} frames x {acts.n_muscles} {acts.probe.value} from "
+        f"{len(acts.episode_lengths)} episodes of {acts.env_id} "
+        f"(dropped: {info['unstable_episodes']} unstable, {info['filtered_episodes']} filtered)"
+    )
+    _echo(
+        f"mean return {acts.episode_returns.mean():.3f}; "
+        f"range [{acts.frames.min():.4f}, {acts.frames.max():.4f}]"
+    )
+    _echo(f"saved {path}")
+
+
+def _vaf_table(vaf: np.ndarray, n: int, threshold: float, rows: int) -> None:
+    """Print VAF for k = 1..rows, plus the chosen n and the first k that reaches the threshold."""
+    reached = np.nonzero(vaf >= threshold)[0]
+    first = int(reached[0]) + 1 if reached.size else None
+    shown = set(range(1, min(rows, vaf.size) + 1)) | {n} | ({first} if first else set())
+    _echo(
+        f"  k    VAF   (threshold {threshold:g}: {f'first reached at k={first}' if first else 'not reached'})"
+    )
+    for k in sorted(shown):
+        marks = (" <- n" if k == n else "") + (" <- threshold" if k == first else "")
+        _echo(f"{k:3d}  {vaf[k - 1]:.4f}{marks}")
+
+
+@app.command()
+def fit(
+    activations: Annotated[Path, typer.Argument(help="activations .npz from `sar collect`")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="where to write the synergies .npz")],
+    n: Annotated[
+        int | None, typer.Option("--n", min=1, help="number of synergies (default: from --vaf)")
+    ] = None,
+    vaf: Annotated[
+        float, typer.Option(min=0, max=1, help="VAF threshold that picks n when --n is not given")
+    ] = 0.8,
+    seed: Annotated[int, typer.Option(help="FastICA seed")] = 0,
+    space: Annotated[
+        SpaceOpt | None, typer.Option(help="what the data are (default: from the file's probe)")
+    ] = None,
+    decoding: Annotated[
+        DecodingOpt | None,
+        typer.Option(
+            help="inverse: reproduce decoded activations (default); direct: the reference's behaviour"
+        ),
+    ] = None,
+    whiten: Annotated[WhitenOpt, typer.Option(help="FastICA whitening")] = WhitenOpt.unit_variance,
+    rows: Annotated[int, typer.Option(help="rows of the VAF table")] = 25,
+) -> None:
+    """Fit SAR := PCA(n) -> FastICA -> min-max scaling, print the VAF table, and save the basis."""
+    from sar.activations import ActivationSet, Probe
+    from sar.synergies import SynergyBasis, SynergyFitWarning, n_for_vaf, vaf_curve
+
+    acts = ActivationSet.load(activations)
+    curve = vaf_curve(acts.frames)
+    chosen = n if n is not None else n_for_vaf(curve, vaf)
+    data_space = space.value if space else ("activation" if acts.probe is Probe.MUSCLE else "action")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SynergyFitWarning)
+        basis = SynergyBasis.fit(
+            acts.frames,
+            chosen,
+            seed=seed,
+            space=data_space,
+            decoding=decoding.value if decoding else None,
+            whiten=whiten.value,
+            source={
+                "file": activations.name,
+                "env_id": acts.env_id,
+                "episodes": len(acts.episode_lengths),
+                "policy": acts.info.get("policy"),
+            },
+        )
+    for warning in caught:
+        typer.echo(f"warning: {warning.message}", err=True)
+    _echo(f"{acts.frames.shape[0]} frames x {acts.n_muscles} muscles from {acts.env_id}")
+    _vaf_table(curve, chosen, vaf, rows)
+    path = basis.save(output)
+    _echo(
+        f"saved {path}: {basis.n_synergies} synergies, VAF {basis.explained_vaf:.4f}, "
+        f"space {basis.space.value}, "
+        f"decoding {basis.decoding.value}, seed {seed}, {basis.info['ica_iterations']} ICA iterations"
+    )
+
+
+@app.command()
+def inspect(
+    path: Annotated[Path, typer.Argument(help="a synergies or activations .npz")],
+    rows: Annotated[int, typer.Option(help="rows of the VAF table")] = 25,
+    vaf: Annotated[float, typer.Option(min=0, max=1, help="VAF threshold to mark in the table")] = 0.8,
+) -> None:
+    """Print a file's header and, for a basis, its VAF curve."""
+    import json
+
+    from sar._npz import HEADER_KEY, ArtefactError
+    from sar.activations import ActivationSet
+    from sar.synergies import SynergyBasis
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            kind = json.loads(str(data[HEADER_KEY])).get("kind") if HEADER_KEY in data.files else None
+    except (OSError, ValueError, KeyError) as exc:
+        raise ArtefactError(f"{path}: not a readable sar file ({exc})") from exc
+    if kind == "activations":
+        acts = ActivationSet.load(path)
+        _echo(
+            f"activations: {acts.frames.shape[0]} frames x {acts.n_muscles} ({acts.probe.value}), "
+            f"{acts.env_id}"
+        )
+        for key, value in sorted(acts.info.items()):
+            _echo(f"  {key}: {value}")
+        _echo(f"  episodes kept: {len(acts.episode_lengths)}, mean return {acts.episode_returns.mean():.3f}")
+        return
+    basis = SynergyBasis.load(path)
+    _echo(f"synergy basis: {basis.n_synergies} synergies x {basis.n_muscles} muscles")
+    for key, value in sorted(basis.header().items()):
+        _echo(f"  {key}: {value}")
+    _vaf_table(basis.vaf, basis.n_components_fitted, vaf, rows)
+
+
+@app.command()
+def rollout(
+    env_id: Annotated[str, typer.Argument(help="Gymnasium id of the target env")],
+    synergies: Annotated[Path, typer.Option("--synergies", "-s", help="synergies .npz from `sar fit`")],
+    phi: Annotated[float, typer.Option(help="weight of SAR in the blend; 1 = synergies only")] = 1.0,
+    episodes: Annotated[int, typer.Option(min=1)] = 3,
+    seed: Annotated[int, typer.Option()] = 0,
+    decoding: Annotated[DecodingOpt | None, typer.Option(help="override the basis' decoding")] = None,
+) -> None:
+    """Step the env wrapped with SynergyActionWrapper under random synergy actions; print what happened."""
+    from sar.envs import make_env
+    from sar.synergies import SynergyBasis
+    from sar.wrappers import SynergyActionWrapper
+
+    basis = SynergyBasis.load(synergies)
+    env = SynergyActionWrapper(make_env(env_id), basis, phi, decoding=decoding.value if decoding else None)
+    env.action_space.seed(seed)
+    _echo(
+        f"{env_id}: policy acts in {env.action_space.shape[0]} dims ({basis.n_synergies} synergies"
+        f"{f' + {env.env.action_space.shape[0]} task-specific' if env.task_specific else ''}), "
+        f"phi {env.phi}, "
+        f"decoding {env.decoding.value}"
+    )
+    try:
+        for episode in range(episodes):
+            env.reset(seed=seed if episode == 0 else None)
+            total, steps, solved, done = 0.0, 0, False, False
+            while not done:
+                _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+                total += float(reward)
+                steps += 1
+                solved |= bool(info.get("solved", False))
+                done = terminated or truncated
+            _echo(f"episode {episode}: {steps} steps, return {total:.3f}, solved at any step: {solved}")
+    finally:
+        env.close()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def main() -> None:
+    """Console entry point: user errors become one line on stderr and exit code 2."""
+    try:
+        app()
+    except (ValueError, TypeError, OSError) as exc:
+        typer.echo(f"sar: error: {_one_line(exc)}", err=True)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        typer.echo("sar: interrupted", err=True)
+        raise SystemExit(130) from None
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,148 @@
+"""The `sar` command as a user runs it: a real subprocess, real files, exit codes and messages."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import mixed_sources
+from sar import ActivationSet, Probe, SynergyBasis
+
+
+def sar(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sar.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+def assert_user_error(result: subprocess.CompletedProcess, *fragments: str) -> None:
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    for fragment in fragments:
+        assert fragment in lines[0]
+
+
+@pytest.fixture
+def synthetic_acts(tmp_path):
+    data, _, _ = mixed_sources()
+    data = data + np.random.default_rng(0).normal(scale=1e-3, size=data.shape)
+    acts = ActivationSet(
+        data.astype(np.float32), np.zeros(40), np.full(40, 100), "synthetic-v0", Probe.MUSCLE
+    )
+    return acts.save(tmp_path / "acts.npz")
+
+
+def test_fit_picks_n_from_vaf_prints_table_and_saves(synthetic_acts, tmp_path):
+    out = tmp_path / "syn.npz"
+    result = sar("fit", str(synthetic_acts), "--vaf", "0.99", "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    basis = SynergyBasis.load(out)
+    assert basis.n_synergies == 6
+    assert "6  " in result.stdout and "<- n" in result.stdout and f"saved {out}" in result.stdout
+    assert f"{basis.vaf[5]:.4f}" in result.stdout
+    shown = sar("inspect", str(out))
+    assert shown.returncode == 0 and "n_synergies: 6" in shown.stdout and "decoding: inverse" in shown.stdout
+
+
+def test_fit_flags_reach_the_basis(synthetic_acts, tmp_path):
+    out = tmp_path / "syn.npz"
+    result = sar(
+        "fit",
+        str(synthetic_acts),
+        "--n",
+        "4",
+        "--seed",
+        "5",
+        "--decoding",
+        "direct",
+        "--whiten",
+        "arbitrary-variance",
+        "-o",
+        str(out),
+    )
+    assert result.returncode == 0, result.stderr
+    header = SynergyBasis.load(out).header()
+    assert (header["n_synergies"], header["fit_seed"], header["decoding"], header["whiten"]) == (
+        4,
+        5,
+        "direct",
+        "arbitrary-variance",
+    )
+
+
+def test_user_errors_are_one_line_exit_2(synthetic_acts, tmp_path):
+    assert_user_error(sar("fit", str(tmp_path / "nope.npz"), "-o", str(tmp_path / "s.npz")), "no such file")
+    (tmp_path / "junk.npz").write_bytes(b"\x00" * 100)
+    assert_user_error(sar("fit", str(tmp_path / "junk.npz"), "-o", str(tmp_path / "s.npz")), "corrupt")
+    assert_user_error(sar("inspect", str(tmp_path / "junk.npz")), "junk.npz")
+    assert_user_error(
+        sar("fit", str(synthetic_acts), "--n", "50", "-o", str(tmp_path / "s.npz")),
+        "larger than the number of muscles (39)",
+    )
+    assert_user_error(sar("collect", "myoNoSuchEnv-v0", "-o", str(tmp_path / "a.npz")), "myoNoSuchEnv-v0")
+    assert_user_error(
+        sar(
+            "collect",
+            "myoHandReorient8-v0",
+            "--policy",
+            str(tmp_path / "x.zip"),
+            "-o",
+            str(tmp_path / "a.npz"),
+        ),
+        "no such policy file",
+    )
+    assert not (tmp_path / "s.npz").exists()
+
+
+def test_bad_option_values_exit_2(synthetic_acts, tmp_path):
+    result = sar("fit", str(synthetic_acts), "--decoding", "reverse", "-o", str(tmp_path / "s.npz"))
+    assert result.returncode == 2 and "Traceback" not in result.stderr and "reverse" in result.stderr
+
+
+def test_newer_format_file_is_refused_by_inspect(synthetic_acts, tmp_path):
+    with np.load(synthetic_acts) as data:
+        arrays = {k: data[k] for k in data.files}
+    header = json.loads(str(arrays["header_json"]))
+    header["format_version"] = 7
+    arrays["header_json"] = np.array(json.dumps(header))
+    np.savez(tmp_path / "new.npz", **arrays)
+    assert_user_error(sar("inspect", str(tmp_path / "new.npz")), "newer than this sar reads")
+
+
+@pytest.mark.myosuite
+def test_quickstart_collect_fit_rollout(tmp_path):
+    acts, syn = tmp_path / "acts.npz", tmp_path / "syn.npz"
+    result = sar("collect", "myoHandReorient8-v0", "--episodes", "30", "--seed", "1", "-o", str(acts))
+    assert result.returncode == 0, result.stderr
+    assert "x 39 muscle-activation" in result.stdout
+    result = sar("fit", str(acts), "--n", "20", "-o", str(syn))
+    assert result.returncode == 0, result.stderr
+    result = sar("rollout", "myoHandReorient8-v0", "-s", str(syn), "--phi", "0.66", "--episodes", "2")
+    assert result.returncode == 0, result.stderr
+    assert "59 dims (20 synergies + 39 task-specific)" in result.stdout
+    assert result.stdout.count("episode ") == 2
+    wrong = sar("rollout", "myoLegWalk-v0", "-s", str(syn))
+    assert_user_error(wrong, "39 muscles", "80 dimensions")
+
+
+@pytest.mark.myosuite
+def test_readme_quickstart_script_runs(tmp_path):
+    """The one-command quickstart of README.md, exactly as shipped."""
+    import os
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "quickstart.sh"
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    result = subprocess.run(
+        ["bash", str(script), str(tmp_path / "qs")], capture_output=True, text=True, env=env, timeout=600
+    )
+    assert result.returncode == 0, result.stderr
+    assert "saved" in result.stdout and "<- n" in result.stdout
+    assert result.stdout.count("solved at any step") == 3
+    assert SynergyBasis.load(tmp_path / "qs" / "synergies.npz").n_synergies == 20
