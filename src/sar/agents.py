@@ -1,0 +1,244 @@
+"""The RL agent behind one small interface: SAC (or a successor) with the paper's settings, on SB3.
+
+Paper, appendix "SAC hyperparameters": MlpPolicy with actor and critic [400, 300], learning rate linearly
+scheduled from 1e-3, learning starts 3000, batch 256, tau 0.02, gamma 0.98. Observations are normalised
+with a running mean / std and clipped to +-10, as the MyoSuite tutorial does with VecNormalize; the
+statistics are saved beside the model (as plain arrays) so evaluation uses the ones the policy saw.
+
+The number of envs and the updates per env step are settings because they matter most on MyoSuite (users
+of the reference code, REFERENCE.md). Backend: stable-baselines3 (torch), the reference's library; sbx is
+not the default until its per-sample learning has been compared with SB3's on myoHandReorient8-v0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sar.policies import Policy
+
+
+class Algo(StrEnum):
+    """Algorithms selectable by name (same interface, same hyperparameters where they apply)."""
+
+    SAC = "sac"
+    TQC = "tqc"  # sb3-contrib
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Hyperparameters of the agent; defaults are the paper's (appendix) unless noted."""
+
+    algo: Algo = Algo.SAC
+    """Algorithm name: sac (paper) or tqc."""
+    net_arch: tuple[int, ...] = (400, 300)
+    """Hidden layers of actor and critic."""
+    learning_rate: float = 1e-3
+    """Initial learning rate, decayed linearly to 0 over the run (paper: linear schedule from 1e-3)."""
+    learning_starts: int = 3000
+    """Env steps of uniform random actions before the first update."""
+    batch_size: int = 256
+    tau: float = 0.02
+    gamma: float = 0.98
+    buffer_size: int = 300_000
+    """Replay capacity (the MyoSuite tutorial's 3e5; the paper does not say)."""
+    n_envs: int = 1
+    """Parallel envs feeding the buffer (each env step of all envs counts n_envs samples)."""
+    updates_per_step: float = 1.0
+    """Gradient updates per sample collected (1 = the paper's and the tutorial's setting)."""
+    normalize_obs: bool = True
+    clip_obs: float = 10.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "algo", Algo(self.algo))
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        if self.n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1; got {self.n_envs}")
+        if not self.updates_per_step > 0:
+            raise ValueError(f"updates_per_step must be > 0; got {self.updates_per_step}")
+        if self.learning_rate <= 0 or self.batch_size < 1 or self.buffer_size < self.batch_size:
+            raise ValueError("learning_rate must be > 0 and buffer_size >= batch_size >= 1")
+        train_freq, gradient_steps = self.schedule()
+        actual = gradient_steps / (train_freq * self.n_envs)
+        if abs(actual - self.updates_per_step) > 1e-9:
+            raise ValueError(
+                f"updates_per_step={self.updates_per_step} with n_envs={self.n_envs} cannot be scheduled "
+                f"exactly (nearest: {actual:g}); updates_per_step x n_envs must be an integer or 1/integer"
+            )
+
+    def schedule(self) -> tuple[int, int]:
+        """(train_freq in vector steps, gradient_steps) giving ``updates_per_step`` per sample."""
+        per_call = self.updates_per_step * self.n_envs
+        if per_call >= 1:
+            return 1, round(per_call)
+        return round(1.0 / per_call), 1
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["algo"] = self.algo.value
+        data["net_arch"] = list(self.net_arch)
+        return data
+
+
+def linear_schedule(initial: float) -> Callable[[float], float]:
+    """SB3 schedule: ``progress_remaining`` goes 1 -> 0 over the run, so the rate goes initial -> 0."""
+
+    def rate(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return rate
+
+
+def _algo_class(algo: Algo) -> Any:
+    if algo is Algo.TQC:
+        try:
+            from sb3_contrib import TQC
+        except ImportError as exc:
+            raise ValueError("algo 'tqc' needs sb3-contrib: pip install sb3-contrib") from exc
+        return TQC
+    from stable_baselines3 import SAC
+
+    return SAC
+
+
+def make_vec_env(env_fns: Sequence[Callable[[], gym.Env]], config: AgentConfig) -> Any:
+    """One DummyVecEnv of the factories (one process: on 2 cores subprocess envs gain nothing), with
+    VecNormalize on observations only (clip 10) as in the reference."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    if len(env_fns) != config.n_envs:
+        raise ValueError(f"{len(env_fns)} env factories for n_envs={config.n_envs}")
+    venv = DummyVecEnv(list(env_fns))
+    return VecNormalize(
+        venv, norm_obs=config.normalize_obs, norm_reward=False, clip_obs=config.clip_obs, gamma=config.gamma
+    )
+
+
+class Agent:
+    """A model and its observation normaliser, created, trained, saved and loaded together."""
+
+    def __init__(self, model: Any, config: AgentConfig, normalizer: Any) -> None:
+        self.model = model
+        self.config = config
+        self.normalizer = normalizer
+        """VecNormalize while training; a :class:`FrozenNormalizer` for a policy loaded on its own."""
+
+    @classmethod
+    def create(cls, config: AgentConfig, venv: Any, seed: int, total_steps: int | None = None) -> Agent:
+        """A fresh model on ``venv`` (from :func:`make_vec_env`)."""
+        train_freq, gradient_steps = config.schedule()
+        model = _algo_class(config.algo)(
+            "MlpPolicy",
+            venv,
+            learning_rate=linear_schedule(config.learning_rate),
+            buffer_size=config.buffer_size,
+            learning_starts=config.learning_starts,
+            batch_size=config.batch_size,
+            tau=config.tau,
+            gamma=config.gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            policy_kwargs={"net_arch": list(config.net_arch)},
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+        return cls(model, config, venv)
+
+    def policy(self, deterministic: bool = True) -> Policy:
+        """``obs -> action`` for one raw observation, normalised with the frozen training statistics."""
+        venv = self.normalizer
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            normed = venv.normalize_obs(np.asarray(obs, dtype=np.float64)[None])
+            action, _ = self.model.predict(normed, deterministic=deterministic)
+            return np.asarray(action)[0]
+
+        act.description = f"{self.config.algo.value} ({'deterministic' if deterministic else 'stochastic'})"  # type: ignore[attr-defined]
+        return act
+
+    # ------------------------------------------------------------------ files
+    def save(self, directory: str | Path, *, replay_buffer: bool = True) -> Path:
+        """Write ``model.zip``, ``obs_norm.npz`` and (optionally) ``replay_buffer.pkl`` into ``directory``."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        self.model.save(directory / "model.zip")
+        save_normalizer(self.normalizer, directory / "obs_norm.npz")
+        if replay_buffer:
+            self.model.save_replay_buffer(directory / "replay_buffer.pkl")
+        return directory
+
+    @classmethod
+    def load(
+        cls,
+        directory: str | Path,
+        config: AgentConfig,
+        venv: Any | None = None,
+        *,
+        replay_buffer: bool = True,
+    ) -> Agent:
+        """Load what :meth:`save` wrote; with ``venv`` the model is attached to it (to keep training) and the
+        normaliser statistics are restored into it."""
+        directory = Path(directory)
+        if not (directory / "model.zip").is_file():
+            raise ValueError(f"{directory}: no model.zip; not a saved agent")
+        model = _algo_class(config.algo).load(directory / "model.zip", env=venv, device="cpu")
+        if venv is None:
+            return cls(model, config, FrozenNormalizer.load(directory / "obs_norm.npz"))
+        load_normalizer(venv, directory / "obs_norm.npz")
+        if replay_buffer and (directory / "replay_buffer.pkl").is_file():
+            model.load_replay_buffer(directory / "replay_buffer.pkl")
+        return cls(model, config, venv)
+
+
+def save_normalizer(normalizer: Any, path: Path) -> None:
+    """The observation statistics (of a VecNormalize or a FrozenNormalizer) as plain arrays."""
+    rms = getattr(normalizer, "obs_rms", normalizer)
+    np.savez(
+        path,
+        mean=rms.mean,
+        var=rms.var,
+        count=np.array(rms.count),
+        clip_obs=np.array(normalizer.clip_obs),
+        epsilon=np.array(normalizer.epsilon),
+    )
+
+
+def load_normalizer(venv: Any, path: Path) -> None:
+    with np.load(path, allow_pickle=False) as data:
+        venv.obs_rms.mean = data["mean"].copy()
+        venv.obs_rms.var = data["var"].copy()
+        venv.obs_rms.count = float(data["count"])
+
+
+@dataclass(frozen=True)
+class FrozenNormalizer:
+    """Saved observation statistics, applied without updating (evaluation of a loaded policy)."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    count: float
+    clip_obs: float
+    epsilon: float
+
+    @classmethod
+    def load(cls, path: Path) -> FrozenNormalizer:
+        if not path.is_file():
+            raise ValueError(f"{path}: missing; the policy's observation statistics were not saved")
+        with np.load(path, allow_pickle=False) as data:
+            return cls(
+                data["mean"],
+                data["var"],
+                float(data["count"]),
+                float(data["clip_obs"]),
+                float(data["epsilon"]),
+            )
+
+    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip_obs, self.clip_obs)

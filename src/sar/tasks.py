@@ -1,0 +1,82 @@
+"""The task registry: short names, env ids, families and the metric each is judged by.
+
+Paper, Sec. "Task specifications" and "Testing phases"; ids as registered by myosuite 3.x. Families decide
+what is recorded (muscle activations vs actions) and how an episode is scored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+class Family(StrEnum):
+    """Body family of a task."""
+
+    HAND = "hand"
+    LEGS = "legs"
+    ROBOT = "robot"
+
+
+class Metric(StrEnum):
+    """What an episode is scored by."""
+
+    SUCCESS = "success"
+    """``info['solved']`` at any step (the reference's rule) and at the final step (the paper's text)."""
+    DISTANCE = "distance"
+    """Metres the centre of mass moved along the walking direction over the episode."""
+    RETURN = "return"
+    """Undiscounted episode return."""
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task: its env id, family and headline metric."""
+
+    name: str
+    env_id: str
+    family: Family
+    metric: Metric
+    description: str
+
+
+def _spec(name: str, env_id: str, family: Family, metric: Metric, description: str) -> tuple[str, TaskSpec]:
+    return name, TaskSpec(name, env_id, family, metric, description)
+
+
+TASKS: dict[str, TaskSpec] = dict(
+    [
+        _spec("reorient8", "myoHandReorient8-v0", Family.HAND, Metric.SUCCESS, "play: 2 x 4 geometries"),
+        _spec(
+            "reorient100", "myoHandReorient100-v0", Family.HAND, Metric.SUCCESS, "train: 25 x 4 geometries"
+        ),
+        _spec("reorient-id", "myoHandReorientID-v0", Family.HAND, Metric.SUCCESS, "zero-shot, in domain"),
+        _spec(
+            "reorient-ood", "myoHandReorientOOD-v0", Family.HAND, Metric.SUCCESS, "zero-shot, out of domain"
+        ),
+        _spec("walk", "myoLegWalk-v0", Family.LEGS, Metric.DISTANCE, "play and train: flat ground"),
+        _spec(
+            "walk-rough", "myoLegRoughTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "zero-shot / transfer"
+        ),
+        _spec("walk-hilly", "myoLegHillyTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
+        _spec("walk-stairs", "myoLegStairTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
+    ]
+)
+_BY_ENV_ID = {spec.env_id: spec for spec in TASKS.values()}
+
+
+def get_task(name: str) -> TaskSpec:
+    """The spec of a registered task name or env id.
+
+    Raises:
+        ValueError: unknown name, with the list of valid ones.
+    """
+    spec = TASKS.get(name) or _BY_ENV_ID.get(name)
+    if spec is None:
+        raise ValueError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
+    return spec
+
+
+def task_for_env(env_id: str) -> TaskSpec:
+    """The spec of ``env_id``; an env the registry does not know is a robot task scored by return."""
+    return _BY_ENV_ID.get(env_id) or TaskSpec(env_id, env_id, Family.ROBOT, Metric.RETURN, "unregistered env")
