@@ -146,3 +146,22 @@ def test_readme_quickstart_script_runs(tmp_path):
     assert "saved" in result.stdout and "<- n" in result.stdout
     assert result.stdout.count("solved at any step") == 3
     assert SynergyBasis.load(tmp_path / "qs" / "synergies.npz").n_synergies == 20
+
+
+@pytest.mark.myosuite
+def test_train_refuses_bad_input_before_training(tmp_path):
+    basis = SynergyBasis.fit(mixed_sources()[0], 6).save(tmp_path / "hand39.npz")
+    wrong = sar(
+        "train", "myoLegWalk-v0", "--method", "sar", "--synergies", str(basis), "--out", str(tmp_path / "r")
+    )
+    assert_user_error(wrong, "39 muscles", "80 dimensions")
+    assert not (tmp_path / "r" / "checkpoint").exists()
+    assert_user_error(
+        sar("train", "myoLegWalk-v0", "--method", "dqn", "--out", str(tmp_path / "r2")),
+        "unknown method 'dqn'",
+        "play, e2e, sar, curr",
+    )
+    assert_user_error(
+        sar("train", "myoLegWalk-v0", "--method", "sar", "--out", str(tmp_path / "r3")),
+        "needs a synergy basis",
+    )

@@ -226,6 +226,59 @@ def rollout(
         env.close()
 
 
+@app.command()
+def train(
+    env_id: Annotated[str | None, typer.Argument(help="Gymnasium id (omit with --config)")] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="run directory")] = None,
+    config: Annotated[
+        Path | None, typer.Option(help="a run's config.yaml: repeat or resume that run")
+    ] = None,
+    method: Annotated[str, typer.Option(help="play, e2e, sar or curr")] = "play",
+    steps: Annotated[int, typer.Option(min=1, help="samples of this run")] = 100_000,
+    seed: Annotated[int, typer.Option()] = 0,
+    synergies: Annotated[Path | None, typer.Option(help="basis .npz for --method sar")] = None,
+    phi: Annotated[float, typer.Option(help="weight of SAR for --method sar")] = 0.66,
+    init_from: Annotated[Path | None, typer.Option(help="finished play run for --method curr")] = None,
+    n_envs: Annotated[int, typer.Option(min=1)] = 1,
+    updates_per_step: Annotated[float, typer.Option(help="gradient updates per sample")] = 1.0,
+    learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
+    checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
+    resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
+) -> None:
+    """Train one run (SAC with the paper's settings); Ctrl-C checkpoints first, --resume continues."""
+    from sar.agents import AgentConfig
+    from sar.train import Method, TrainConfig
+    from sar.train import train as run_training
+
+    if config is not None:
+        cfg = TrainConfig.load(config)
+        out = out or config.parent
+    else:
+        if env_id is None or out is None:
+            raise ValueError("give ENV_ID and --out, or --config path/to/config.yaml")
+        try:
+            chosen = Method(method)
+        except ValueError:
+            raise ValueError(
+                f"unknown method {method!r}; choose one of {', '.join(m.value for m in Method)}"
+            ) from None
+        cfg = TrainConfig(
+            env_id=env_id,
+            steps=steps,
+            method=chosen,
+            seed=seed,
+            agent=AgentConfig(
+                n_envs=n_envs, updates_per_step=updates_per_step, learning_starts=learning_starts
+            ),
+            synergies=str(synergies) if synergies else None,
+            phi=phi,
+            init_from=str(init_from) if init_from else None,
+            checkpoint_every=checkpoint_every,
+        )
+    run_dir = run_training(cfg, out, resume=resume)
+    _echo(f"finished {cfg.method.value} on {cfg.env_id}: {cfg.steps} samples in {run_dir}")
+
+
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return text[0] if text else type(exc).__name__
@@ -240,6 +293,13 @@ def main() -> None:
         raise SystemExit(2) from None
     except KeyboardInterrupt:
         typer.echo("sar: interrupted", err=True)
+        raise SystemExit(130) from None
+    except Exception as exc:
+        from sar.train import RunInterrupted
+
+        if not isinstance(exc, RunInterrupted):
+            raise
+        typer.echo(f"sar: interrupted: {exc}", err=True)
         raise SystemExit(130) from None
 
 

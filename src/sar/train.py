@@ -1,0 +1,304 @@
+"""One training loop for every method: a run is a directory that can be killed and resumed.
+
+Methods (paper, Sec. "Baselines"): ``play`` / ``e2e`` train a fresh policy on the env; ``sar`` trains a fresh
+policy through :class:`~sar.wrappers.SynergyActionWrapper`; ``curr`` continues a finished run's policy (its
+weights, normaliser and replay buffer) on the env. All share :class:`~sar.agents.AgentConfig`, so the
+methods differ only in the wrapper and the starting weights.
+
+A run directory holds ``config.yaml`` (enough to repeat the run), ``checkpoint/`` (model, normaliser,
+replay buffer; the step counter is in the model), ``metrics.csv`` and, when finished, ``final/`` and
+``done.json``. Checkpoints are written every ``checkpoint_every`` samples and when SIGINT or SIGTERM stops
+the run; after kill -9 at most ``checkpoint_every`` samples are repeated on resume. RNG states are not
+restored, so a resumed run continues the same schedule but not the same random stream.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import sys
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field, fields
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from tqdm.auto import tqdm
+
+from sar.agents import Agent, AgentConfig, make_vec_env
+from sar.envs import make_env
+from sar.synergies import SynergyBasis
+from sar.wrappers import SynergyActionWrapper, check_phi
+
+
+class Method(StrEnum):
+    """How the policy starts and what it acts on."""
+
+    PLAY = "play"
+    """A fresh policy on the env (the play phase)."""
+    E2E = "e2e"
+    """A fresh policy on the target env for the whole budget (RL-E2E)."""
+    SAR = "sar"
+    """A fresh policy acting through a synergy basis (SAR-RL)."""
+    CURR = "curr"
+    """The play run's policy, normaliser and replay buffer, trained on (RL+Curr)."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything one run needs; written to ``config.yaml`` so that the file alone repeats the run."""
+
+    env_id: str
+    """Gymnasium id of the env trained on."""
+    steps: int
+    """Samples (env steps summed over envs) of this run."""
+    method: Method = Method.PLAY
+    seed: int = 0
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    synergies: str | None = None
+    """Synergy basis (.npz) for method 'sar'."""
+    phi: float = 0.66
+    """Weight of SAR in the blend for method 'sar' (hand 0.66, legs 1)."""
+    decoding: str | None = None
+    """Override the basis' decoding ('inverse' or 'direct') for method 'sar'."""
+    init_from: str | None = None
+    """Finished run directory whose policy method 'curr' continues."""
+    checkpoint_every: int = 10_000
+    """Samples between checkpoints (the most a kill -9 can lose)."""
+    keep_replay_buffer: bool = True
+    """Save the replay buffer in checkpoints (and, for 'curr', start from the play run's)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "method", Method(self.method))
+        if isinstance(self.agent, dict):
+            object.__setattr__(self, "agent", AgentConfig(**self.agent))
+        if self.steps < 1 or self.checkpoint_every < 1:
+            raise ValueError("steps and checkpoint_every must be positive")
+        check_phi(self.phi)
+        if self.method is Method.SAR and not self.synergies:
+            raise ValueError("method 'sar' needs a synergy basis (synergies: path/to/synergies.npz)")
+        if self.method is Method.CURR and not self.init_from:
+            raise ValueError("method 'curr' needs init_from: the finished play run to continue")
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["method"] = self.method.value
+        data["agent"] = self.agent.to_dict()
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown config keys {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
+        agent = data.get("agent") or {}
+        agent_known = {f.name for f in fields(AgentConfig)}
+        if set(agent) - agent_known:
+            raise ValueError(f"unknown agent keys {', '.join(sorted(set(agent) - agent_known))}")
+        return cls(**{**data, "agent": AgentConfig(**agent)})
+
+    def save(self, path: Path) -> Path:
+        path.write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> TrainConfig:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such config file")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path}: not valid YAML ({exc})") from exc
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: expected a mapping of config keys")
+        return cls.from_dict(data)
+
+
+def _env_factory(config: TrainConfig, basis: SynergyBasis | None, rank: int):
+    def make():
+        env = make_env(config.env_id)
+        if basis is not None:
+            env = SynergyActionWrapper(env, basis, config.phi, decoding=config.decoding)
+        env.action_space.seed(config.seed + rank)
+        return env
+
+    return make
+
+
+def _check_sar_basis(config: TrainConfig) -> SynergyBasis | None:
+    """Load the basis and check it fits the env before any training starts."""
+    if config.method is not Method.SAR:
+        return None
+    basis = SynergyBasis.load(config.synergies)  # type: ignore[arg-type]
+    probe = make_env(config.env_id)
+    try:
+        SynergyActionWrapper(probe, basis, config.phi, decoding=config.decoding)
+    finally:
+        probe.close()
+    return basis
+
+
+class RunInterrupted(Exception):
+    """SIGINT or SIGTERM stopped a run after it wrote its checkpoint."""
+
+
+class _Stop:
+    """SIGINT / SIGTERM set a flag; the training callback stops at the next env step."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _Stop:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        self.requested = True
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def _callback(run_dir: Path, config: TrainConfig, agent_holder: list[Agent], stop: _Stop, start: int):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Progress(BaseCallback):
+        """Episode metrics to metrics.csv, checkpoints every K samples, a progress bar, and stop on signal."""
+
+        def _on_training_start(self) -> None:
+            self.returns: deque[float] = deque(maxlen=100)
+            self.solved: deque[float] = deque(maxlen=100)
+            self.current = np.zeros(config.agent.n_envs)
+            self.any_solved = np.zeros(config.agent.n_envs, dtype=bool)
+            self.episodes = 0
+            self.last_ckpt = self.num_timesteps
+            self.t0, self.n0 = time.time(), self.num_timesteps
+            new = not (run_dir / "metrics.csv").exists()
+            self.csv_file = open(run_dir / "metrics.csv", "a", newline="")
+            self.writer = csv.writer(self.csv_file)
+            if new:
+                self.writer.writerow(["step", "episodes", "train/return", "train/success_any", "train/sps"])
+            self.bar = tqdm(
+                total=config.steps,
+                initial=self.num_timesteps,
+                unit="step",
+                desc=config.method.value,
+                mininterval=0.5 if sys.stderr.isatty() else 30.0,  # logs of nohup runs stay short
+            )
+
+        def _on_step(self) -> bool:
+            rewards, dones, infos = self.locals["rewards"], self.locals["dones"], self.locals["infos"]
+            self.current += rewards
+            self.any_solved |= np.array([bool(i.get("solved", False)) for i in infos])
+            for k in np.nonzero(dones)[0]:
+                self.returns.append(float(self.current[k]))
+                self.solved.append(float(self.any_solved[k]))
+                self.current[k], self.any_solved[k] = 0.0, False
+                self.episodes += 1
+            if dones.any() and self.episodes % 20 == 0:
+                sps = (self.num_timesteps - self.n0) / max(time.time() - self.t0, 1e-9)
+                row = [self.num_timesteps, self.episodes, np.mean(self.returns), np.mean(self.solved), sps]
+                self.writer.writerow(row)
+                self.csv_file.flush()
+                self.bar.set_postfix(ret=f"{row[2]:.1f}", success=f"{row[3]:.2f}")
+            self.bar.update(self.num_timesteps - self.bar.n)
+            if stop.requested:
+                # SB3 stores this step's transition only if we return True: don't count what isn't stored.
+                self.model.num_timesteps -= config.agent.n_envs
+                return False
+            return True
+
+        def _on_rollout_end(self) -> None:
+            # After the rollout's transitions are stored: the buffer and the step counter agree.
+            if self.num_timesteps - self.last_ckpt >= config.checkpoint_every:
+                save_checkpoint(run_dir, agent_holder[0], config)
+                self.last_ckpt = self.num_timesteps
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+            self.csv_file.close()
+
+    return Progress()
+
+
+def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig) -> None:
+    """Write the checkpoint atomically: into checkpoint.tmp, then swap it in."""
+    tmp, final = run_dir / "checkpoint.tmp", run_dir / "checkpoint"
+    agent.save(tmp, replay_buffer=config.keep_replay_buffer)
+    (tmp / "state.json").write_text(json.dumps({"num_timesteps": int(agent.model.num_timesteps)}))
+    old = run_dir / "checkpoint.old"
+    if final.exists():
+        final.rename(old)
+    tmp.rename(final)
+    if old.exists():
+        import shutil
+
+        shutil.rmtree(old)
+
+
+def checkpoint_step(run_dir: Path) -> int | None:
+    """Samples done at the last checkpoint of ``run_dir``, or None."""
+    state = Path(run_dir) / "checkpoint" / "state.json"
+    return int(json.loads(state.read_text())["num_timesteps"]) if state.is_file() else None
+
+
+def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> Path:
+    """Run (or resume) one training run in ``run_dir``; returns the directory.
+
+    Raises:
+        ValueError: a bad config, a basis that does not fit the env, or a run directory that already holds
+            another run (use ``resume=True`` to continue it).
+    """
+    run_dir = Path(run_dir)
+    if (run_dir / "done.json").is_file():
+        return run_dir
+    saved = run_dir / "config.yaml"
+    if saved.exists():
+        if not resume:
+            raise ValueError(
+                f"{run_dir} already holds a run; pass --resume to continue it or choose another --out"
+            )
+        if TrainConfig.load(saved) != config:
+            raise ValueError(
+                f"{saved} differs from the given config; resume with that file (--config {saved})"
+            )
+    basis = _check_sar_basis(config)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config.save(saved)
+    cfg = config.agent
+    venv = make_vec_env([_env_factory(config, basis, rank) for rank in range(cfg.n_envs)], cfg)
+    venv.seed(config.seed)
+    ckpt = run_dir / "checkpoint"
+    if resume and checkpoint_step(run_dir) is not None:
+        agent = Agent.load(ckpt, cfg, venv, replay_buffer=config.keep_replay_buffer)
+    elif config.method is Method.CURR:
+        source = Path(config.init_from) / "final"  # type: ignore[arg-type]
+        agent = Agent.load(source, cfg, venv, replay_buffer=config.keep_replay_buffer)
+        agent.model.num_timesteps = 0
+    else:
+        agent = Agent.create(cfg, venv, seed=config.seed)
+    remaining = config.steps - int(agent.model.num_timesteps)
+    holder = [agent]
+    with _Stop() as stop:
+        if remaining > 0:
+            agent.model.learn(
+                remaining,
+                callback=_callback(run_dir, config, holder, stop, int(agent.model.num_timesteps)),
+                reset_num_timesteps=False,
+            )
+        save_checkpoint(run_dir, agent, config)
+        if stop.requested:
+            raise RunInterrupted(f"stopped at step {agent.model.num_timesteps}; resume with --resume")
+    agent.save(run_dir / "final", replay_buffer=config.keep_replay_buffer)
+    (run_dir / "done.json").write_text(json.dumps({"num_timesteps": int(agent.model.num_timesteps)}))
+    venv.close()
+    return run_dir

@@ -1,0 +1,126 @@
+"""Runs as directories: config round trip, and kill / resume on a real MyoSuite env."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from sar.agents import Agent, AgentConfig
+from sar.train import Method, TrainConfig, checkpoint_step
+
+TINY = AgentConfig(learning_starts=100, net_arch=(32, 32), batch_size=64, buffer_size=5000)
+
+
+def test_config_round_trip(tmp_path):
+    cfg = TrainConfig(
+        "myoHandReorient100-v0", 5000, Method.SAR, seed=3, agent=TINY, synergies="s.npz", phi=0.4
+    )
+    assert TrainConfig.load(cfg.save(tmp_path / "config.yaml")) == cfg
+
+
+def test_bad_configs_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="needs a synergy basis"):
+        TrainConfig("myoHandReorient100-v0", 10, Method.SAR)
+    with pytest.raises(ValueError, match="needs init_from"):
+        TrainConfig("myoHandReorient100-v0", 10, Method.CURR)
+    with pytest.raises(ValueError, match="'dqn' is not a valid Method"):
+        TrainConfig("myoHandReorient100-v0", 10, "dqn")
+    (tmp_path / "c.yaml").write_text("env_id: x\nsteps: 10\nstep_size: 3\n")
+    with pytest.raises(ValueError, match="unknown config keys step_size"):
+        TrainConfig.load(tmp_path / "c.yaml")
+
+
+def _start(config_path, out):
+    return subprocess.Popen(
+        [sys.executable, "-m", "sar.cli", "train", "--config", str(config_path), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait_for_checkpoint(run, proc, at_least, timeout=240):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        step = checkpoint_step(run)
+        if step is not None and step >= at_least:
+            return step
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.2)
+    raise AssertionError("no checkpoint in time")
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_kill_9_then_resume_continues_from_the_checkpoint(tmp_path):
+    cfg = TrainConfig("myoHandReorient8-v0", 1200, agent=TINY, checkpoint_every=300)
+    config_path = cfg.save(tmp_path / "config.yaml")
+    run = tmp_path / "run"
+    proc = _start(config_path, run)
+    _wait_for_checkpoint(run, proc, 600)
+    proc.kill()  # SIGKILL: no chance to write anything more
+    proc.wait()
+    step = checkpoint_step(run)
+    assert 600 <= step < 1200
+    agent = Agent.load(run / "checkpoint", cfg.agent, None)
+    assert agent.model.num_timesteps == step
+    resumed = subprocess.run(
+        [sys.executable, "-m", "sar.cli", "train", "--config", str(run / "config.yaml"), "--resume"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    assert TrainConfig.load(run / "config.yaml") == cfg
+    final = Agent.load(run / "final", cfg.agent, None)
+    assert final.model.num_timesteps == 1200
+    # the checkpointed buffer came back: it holds every sample (capacity 5000), none lost, none repeated
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    assert load_from_pkl(run / "final" / "replay_buffer.pkl").size() == 1200
+    again = subprocess.run(
+        [sys.executable, "-m", "sar.cli", "train", "--config", str(run / "config.yaml"), "--out", str(run)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert again.returncode == 0  # a finished run is not re-run
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_sigterm_writes_a_checkpoint_first(tmp_path):
+    cfg = TrainConfig("myoHandReorient8-v0", 100_000, agent=TINY, checkpoint_every=100_000)
+    run = tmp_path / "run"
+    proc = _start(cfg.save(tmp_path / "config.yaml"), run)
+    deadline = time.time() + 120
+    while not (run / "metrics.csv").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(2)
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert "resume with --resume" in err
+    step = checkpoint_step(run)
+    assert step is not None and 0 < step < 100_000
+    refused = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sar.cli",
+            "train",
+            "--config",
+            str(tmp_path / "config.yaml"),
+            "--out",
+            str(run),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert refused.returncode == 2 and "pass --resume" in refused.stderr
