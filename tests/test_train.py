@@ -124,3 +124,17 @@ def test_sigterm_writes_a_checkpoint_first(tmp_path):
         timeout=120,
     )
     assert refused.returncode == 2 and "pass --resume" in refused.stderr
+
+
+def test_recover_checkpoint_after_a_kill_between_renames(tmp_path):
+    from sar.train import recover_checkpoint
+
+    (tmp_path / "checkpoint.old").mkdir()
+    (tmp_path / "checkpoint.old" / "state.json").write_text('{"num_timesteps": 300}')
+    (tmp_path / "checkpoint.tmp").mkdir()  # incomplete: no state.json
+    recover_checkpoint(tmp_path)
+    assert checkpoint_step(tmp_path) == 300
+    (tmp_path / "checkpoint").rename(tmp_path / "checkpoint.x")
+    (tmp_path / "checkpoint.tmp" / "state.json").write_text('{"num_timesteps": 600}')
+    recover_checkpoint(tmp_path)
+    assert checkpoint_step(tmp_path) == 600

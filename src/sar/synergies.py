@@ -375,7 +375,7 @@ class SynergyBasis:
             "space": self.space.value,
             "decoding": self.decoding.value,
             "vaf": self.explained_vaf,
-            **{key: value for key, value in self.info.items()},
+            **self.info,
         }
 
     def save(self, path: str | Path) -> Path:

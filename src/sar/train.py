@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import signal
 import sys
 import time
@@ -168,7 +169,7 @@ class _Stop:
             signal.signal(sig, handler)
 
 
-def _callback(run_dir: Path, config: TrainConfig, agent_holder: list[Agent], stop: _Stop, start: int):
+def _callback(run_dir: Path, config: TrainConfig, agent_holder: list[Agent], stop: _Stop):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Progress(BaseCallback):
@@ -232,17 +233,29 @@ def _callback(run_dir: Path, config: TrainConfig, agent_holder: list[Agent], sto
 
 def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig) -> None:
     """Write the checkpoint atomically: into checkpoint.tmp, then swap it in."""
-    tmp, final = run_dir / "checkpoint.tmp", run_dir / "checkpoint"
+    tmp, final, old = run_dir / "checkpoint.tmp", run_dir / "checkpoint", run_dir / "checkpoint.old"
+    for stale in (tmp, old):
+        if stale.exists():
+            shutil.rmtree(stale)
     agent.save(tmp, replay_buffer=config.keep_replay_buffer)
+    # state.json last: a checkpoint directory holding it is complete.
     (tmp / "state.json").write_text(json.dumps({"num_timesteps": int(agent.model.num_timesteps)}))
-    old = run_dir / "checkpoint.old"
     if final.exists():
         final.rename(old)
     tmp.rename(final)
     if old.exists():
-        import shutil
-
         shutil.rmtree(old)
+
+
+def recover_checkpoint(run_dir: Path) -> None:
+    """After a kill between the two renames of :func:`save_checkpoint`, put the newest complete one back."""
+    final = run_dir / "checkpoint"
+    if final.exists():
+        return
+    for candidate in (run_dir / "checkpoint.tmp", run_dir / "checkpoint.old"):
+        if (candidate / "state.json").is_file():
+            candidate.rename(final)
+            return
 
 
 def checkpoint_step(run_dir: Path) -> int | None:
@@ -278,6 +291,7 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
     venv = make_vec_env([_env_factory(config, basis, rank) for rank in range(cfg.n_envs)], cfg)
     venv.seed(config.seed)
     ckpt = run_dir / "checkpoint"
+    recover_checkpoint(run_dir)
     if resume and checkpoint_step(run_dir) is not None:
         agent = Agent.load(ckpt, cfg, venv, replay_buffer=config.keep_replay_buffer)
     elif config.method is Method.CURR:
@@ -292,7 +306,7 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
         if remaining > 0:
             agent.model.learn(
                 remaining,
-                callback=_callback(run_dir, config, holder, stop, int(agent.model.num_timesteps)),
+                callback=_callback(run_dir, config, holder, stop),
                 reset_num_timesteps=False,
             )
         save_checkpoint(run_dir, agent, config)
