@@ -13,22 +13,17 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from tqdm.auto import tqdm
 
 from sar._npz import read_npz, write_npz
-from sar.envs import env_id, make_env
+from sar.envs import env_id, opened
 from sar.policies import PolicyLike, describe_policy, resolve_policy
+from sar.rollout import run_episode
 from sar.synergies import as_enum
 
 FORMAT_VERSION = 1
 FILE_KIND = "activations"
-_UNSTABLE = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-)
 
 
 class Probe(StrEnum):
@@ -54,14 +49,6 @@ def probe_for(env: gym.Env) -> Probe:
             "muscle-free action spaces (pass probe='action' to record actions instead)"
         )
     return Probe.MUSCLE
-
-
-def unstable_warnings(env: gym.Env) -> int:
-    """Count of MuJoCo's bad qacc / qvel / qpos warnings since the data was last reset (0 if not MuJoCo)."""
-    data = getattr(env.unwrapped, "data", None)
-    if data is None or not hasattr(data, "warning"):
-        return 0
-    return int(sum(data.warning[int(w)].number for w in _UNSTABLE))
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,11 +159,7 @@ def record_activations(
         raise ValueError(f"episodes must be a positive integer; got {episodes!r}")
     if keep_percentile is not None and not 0.0 <= keep_percentile <= 100.0:
         raise ValueError(f"keep_percentile must lie in [0, 100]; got {keep_percentile}")
-    own_env = isinstance(env, str)
-    if own_env:
-        env = make_env(env)
-    assert isinstance(env, gym.Env)
-    try:
+    with opened(env) as env:
         chosen = probe_for(env) if probe is None else as_enum(Probe, probe, "probe")
         act = resolve_policy(policy, env, seed=seed, deterministic=deterministic, algo=algo)
         space = env.action_space
@@ -188,29 +171,23 @@ def record_activations(
             range(episodes), desc=f"collect {env_id(env)}", unit="ep", disable=not progress, leave=False
         )
         for episode in bar:
-            obs, _ = env.reset(seed=seed if episode == 0 else None)
-            base_warnings = unstable_warnings(env)
             frames: list[np.ndarray] = []
-            total, broken, done = 0.0, False, False
-            while not done:
-                action = np.asarray(act(obs))
-                obs, reward, terminated, truncated, _ = env.step(action)
+
+            def record(action: np.ndarray, _info: dict, frames: list[np.ndarray] = frames) -> bool:
                 if chosen is Probe.MUSCLE:
                     frame = np.array(env.unwrapped.data.act, dtype=np.float64)
                 else:
                     frame = np.clip(action.astype(np.float64).reshape(-1), space.low, space.high)
-                if unstable_warnings(env) > base_warnings or not np.all(np.isfinite(frame)):
-                    broken = True
-                    break
                 frames.append(frame)
-                total += float(reward)
-                done = bool(terminated or truncated)
-            if broken or not frames:
-                unstable += int(broken)
+                return bool(np.all(np.isfinite(frame)))
+
+            outcome = run_episode(env, act, seed=seed if episode == 0 else None, on_step=record)
+            if outcome.unstable or not outcome.length:
+                unstable += int(outcome.unstable)
                 continue
             kept_frames.append(np.stack(frames))
-            returns.append(total)
-            lengths.append(len(frames))
+            returns.append(outcome.episode_return)
+            lengths.append(outcome.length)
             bar.set_postfix(frames=sum(lengths), unstable=unstable)
         bar.close()
         if not kept_frames:
@@ -241,6 +218,3 @@ def record_activations(
                 "deterministic": bool(deterministic),
             },
         )
-    finally:
-        if own_env:
-            env.close()

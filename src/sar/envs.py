@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import gymnasium as gym
@@ -51,3 +53,16 @@ def make_env(name: str, **kwargs: Any) -> gym.Env:
             return gym.make(name, **kwargs)
         except gym.error.Error as exc:
             raise ValueError(f"cannot make env {name!r}: {exc}") from exc
+
+
+@contextmanager
+def opened(env: gym.Env | str, **kwargs: Any) -> Iterator[gym.Env]:
+    """Use ``env`` as given, or make it from an id and close it afterwards."""
+    if not isinstance(env, str):
+        yield env
+        return
+    made = make_env(env, **kwargs)
+    try:
+        yield made
+    finally:
+        made.close()

@@ -17,9 +17,9 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-from sar.activations import unstable_warnings
-from sar.envs import env_id, make_env
+from sar.envs import env_id, opened
 from sar.policies import PolicyLike, resolve_policy
+from sar.rollout import run_episode
 from sar.tasks import Metric, task_for_env
 
 
@@ -131,6 +131,10 @@ def _walk_direction(env: gym.Env) -> np.ndarray:
     return direction / norm if norm > 0 else np.array([0.0, 1.0])
 
 
+def _solved(info: dict[str, Any]) -> bool:
+    return bool(np.asarray(info.get("solved", False)).item())
+
+
 def _com_xy(env: gym.Env) -> np.ndarray:
     """Whole-body centre of mass in the ground plane (MuJoCo's ``subtree_com`` of the world body)."""
     return np.array(env.unwrapped.data.subtree_com[0][:2], dtype=np.float64)
@@ -157,9 +161,7 @@ def evaluate(
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer; got {episodes!r}")
-    own = isinstance(env, str)
-    env = make_env(env) if isinstance(env, str) else env
-    try:
+    with opened(env) as env:
         name = env_id(env)
         task = task_for_env(name)
         act = resolve_policy(policy, env, seed=seed, deterministic=deterministic)
@@ -169,23 +171,27 @@ def evaluate(
         for episode in tqdm(
             range(episodes), desc=f"eval {name}", unit="ep", disable=not progress, leave=False
         ):
-            obs, _ = env.reset(seed=seed if episode == 0 else None)
-            start = _com_xy(env) if walking else None
-            base_warnings = unstable_warnings(env)
-            total, length, solved_any, solved, unstable, done = 0.0, 0, False, False, False, False
-            while not done:
-                obs, reward, terminated, truncated, info = env.step(act(obs))
-                total += float(reward)
-                length += 1
-                solved = bool(np.asarray(info.get("solved", False)).item())
-                solved_any |= solved
-                if unstable_warnings(env) > base_warnings:
-                    unstable = True
-                    break
-                done = bool(terminated or truncated)
-            distance = float((_com_xy(env) - start) @ direction) if walking and not unstable else 0.0
-            records.append(EpisodeRecord(total, length, solved_any, solved, distance, unstable))
+            seen = {"solved_any": False, "start": None}
+
+            def on_reset(seen: dict = seen) -> None:
+                seen["start"] = _com_xy(env) if walking else None
+
+            def on_step(_action: np.ndarray, info: dict, seen: dict = seen) -> bool:
+                seen["solved_any"] = seen["solved_any"] or _solved(info)
+                return True
+
+            outcome = run_episode(
+                env, act, seed=seed if episode == 0 else None, on_step=on_step, on_reset=on_reset
+            )
+            walked = walking and not outcome.unstable
+            records.append(
+                EpisodeRecord(
+                    episode_return=outcome.episode_return,
+                    length=outcome.length,
+                    solved_any=bool(seen["solved_any"]),
+                    solved_final=_solved(outcome.last_info),
+                    distance=float((_com_xy(env) - seen["start"]) @ direction) if walked else 0.0,
+                    unstable=outcome.unstable,
+                )
+            )
         return EvalResult(name, task.metric.value, int(seed), bool(deterministic), tuple(records))
-    finally:
-        if own:
-            env.close()
