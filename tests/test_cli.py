@@ -158,8 +158,8 @@ def test_train_refuses_bad_input_before_training(tmp_path):
     assert not (tmp_path / "r" / "checkpoint").exists()
     assert_user_error(
         sar("train", "myoLegWalk-v0", "--method", "dqn", "--out", str(tmp_path / "r2")),
-        "unknown method 'dqn'",
-        "play, e2e, sar, curr",
+        "method must be one of play, e2e, sar, curr",
+        "got 'dqn'",
     )
     assert_user_error(
         sar("train", "myoLegWalk-v0", "--method", "sar", "--out", str(tmp_path / "r3")),

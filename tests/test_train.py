@@ -28,7 +28,7 @@ def test_bad_configs_are_refused(tmp_path):
         TrainConfig("myoHandReorient100-v0", 10, Method.SAR)
     with pytest.raises(ValueError, match="needs init_from"):
         TrainConfig("myoHandReorient100-v0", 10, Method.CURR)
-    with pytest.raises(ValueError, match="'dqn' is not a valid Method"):
+    with pytest.raises(ValueError, match="method must be one of play, e2e, sar, curr; got 'dqn'"):
         TrainConfig("myoHandReorient100-v0", 10, "dqn")
     (tmp_path / "c.yaml").write_text("env_id: x\nsteps: 10\nstep_size: 3\n")
     with pytest.raises(ValueError, match="unknown config keys step_size"):

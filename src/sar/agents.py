@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from sar.policies import Policy
+from sar.synergies import as_enum
 
 
 class Algo(StrEnum):
@@ -56,7 +57,7 @@ class AgentConfig:
     clip_obs: float = 10.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "algo", Algo(self.algo))
+        object.__setattr__(self, "algo", as_enum(Algo, self.algo, "algo"))
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         if self.n_envs < 1:
             raise ValueError(f"n_envs must be >= 1; got {self.n_envs}")

@@ -247,7 +247,7 @@ def train(
 ) -> None:
     """Train one run (SAC with the paper's settings); Ctrl-C checkpoints first, --resume continues."""
     from sar.agents import AgentConfig
-    from sar.train import Method, TrainConfig
+    from sar.train import TrainConfig
     from sar.train import train as run_training
 
     if config is not None:
@@ -256,16 +256,10 @@ def train(
     else:
         if env_id is None or out is None:
             raise ValueError("give ENV_ID and --out, or --config path/to/config.yaml")
-        try:
-            chosen = Method(method)
-        except ValueError:
-            raise ValueError(
-                f"unknown method {method!r}; choose one of {', '.join(m.value for m in Method)}"
-            ) from None
         cfg = TrainConfig(
             env_id=env_id,
             steps=steps,
-            method=chosen,
+            method=method,
             seed=seed,
             agent=AgentConfig(
                 n_envs=n_envs, updates_per_step=updates_per_step, learning_starts=learning_starts
@@ -286,20 +280,18 @@ def _one_line(exc: BaseException) -> str:
 
 def main() -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
+    from sar.train import RunInterrupted
+
     try:
         app()
+    except RunInterrupted as exc:
+        typer.echo(f"sar: interrupted: {exc}", err=True)
+        raise SystemExit(130) from None
     except (ValueError, TypeError, OSError) as exc:
         typer.echo(f"sar: error: {_one_line(exc)}", err=True)
         raise SystemExit(2) from None
     except KeyboardInterrupt:
         typer.echo("sar: interrupted", err=True)
-        raise SystemExit(130) from None
-    except Exception as exc:
-        from sar.train import RunInterrupted
-
-        if not isinstance(exc, RunInterrupted):
-            raise
-        typer.echo(f"sar: interrupted: {exc}", err=True)
         raise SystemExit(130) from None
 
 

@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 
 from sar.agents import Agent, AgentConfig, make_vec_env
 from sar.envs import make_env
-from sar.synergies import SynergyBasis
+from sar.synergies import SynergyBasis, as_enum
 from sar.wrappers import SynergyActionWrapper, check_phi
 
 
@@ -74,7 +74,7 @@ class TrainConfig:
     """Save the replay buffer in checkpoints (and, for 'curr', start from the play run's)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "method", Method(self.method))
+        object.__setattr__(self, "method", as_enum(Method, self.method, "method"))
         if isinstance(self.agent, dict):
             object.__setattr__(self, "agent", AgentConfig(**self.agent))
         if self.steps < 1 or self.checkpoint_every < 1:
