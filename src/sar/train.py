@@ -169,7 +169,7 @@ class _Stop:
             signal.signal(sig, handler)
 
 
-def _callback(run_dir: Path, config: TrainConfig, agent_holder: list[Agent], stop: _Stop):
+def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Progress(BaseCallback):
@@ -221,7 +221,7 @@ def _callback(run_dir: Path, config: TrainConfig, agent_holder: list[Agent], sto
         def _on_rollout_end(self) -> None:
             # After the rollout's transitions are stored: the buffer and the step counter agree.
             if self.num_timesteps - self.last_ckpt >= config.checkpoint_every:
-                save_checkpoint(run_dir, agent_holder[0], config)
+                save_checkpoint(run_dir, agent, config)
                 self.last_ckpt = self.num_timesteps
 
         def _on_training_end(self) -> None:
@@ -301,12 +301,11 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
     else:
         agent = Agent.create(cfg, venv, seed=config.seed)
     remaining = config.steps - int(agent.model.num_timesteps)
-    holder = [agent]
     with _Stop() as stop:
         if remaining > 0:
             agent.model.learn(
                 remaining,
-                callback=_callback(run_dir, config, holder, stop),
+                callback=_callback(run_dir, config, agent, stop),
                 reset_num_timesteps=False,
             )
         save_checkpoint(run_dir, agent, config)
