@@ -165,3 +165,35 @@ def test_train_refuses_bad_input_before_training(tmp_path):
         sar("train", "myoLegWalk-v0", "--method", "sar", "--out", str(tmp_path / "r3")),
         "needs a synergy basis",
     )
+    assert_user_error(
+        sar("train", "myoHandReorient9-v0", "--out", str(tmp_path / "r4")),
+        "unknown env id 'myoHandReorient9-v0'",
+        "myoHandReorient8-v0",
+    )
+
+
+def test_run_and_eval_refuse_bad_names_before_anything_runs(tmp_path):
+    out = str(tmp_path / "runs")
+    assert_user_error(sar("run", "hand", "--out", out), "unknown experiment 'hand'", "reorient, locomotion")
+    assert_user_error(
+        sar("run", "reorient", "--preset", "fast", "--out", out),
+        "unknown preset 'fast'",
+        "smoke, quick, paper",
+    )
+    assert_user_error(
+        sar("run", "reorient", "--methods", "sar,ppo", "--out", out), "unknown method 'ppo'", "sar, e2e, curr"
+    )
+    assert_user_error(sar("run", "reorient", "--seeds", "0,x", "--out", out), "--seeds must be")
+    assert_user_error(sar("eval", str(tmp_path)), "not a run directory")
+    assert not (tmp_path / "runs").exists()
+
+
+def test_run_dry_run_prints_the_plan(tmp_path):
+    result = sar(
+        "run", "locomotion", "--preset", "quick", "--seeds", "0,1", "--out", str(tmp_path), "--dry-run"
+    )
+    assert result.returncode == 0, result.stderr
+    # per seed: play, synergies, 3 runs and their evals, 3 terrains x 3 methods and their evals
+    assert result.stdout.count("[todo  ]") == 2 * (2 + 3 * 2 + 9 * 2)
+    assert "seed1/transfer/myoLegStairTerrainWalk-v0/sar" in result.stdout
+    assert not any(tmp_path.iterdir())

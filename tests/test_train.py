@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -83,6 +84,8 @@ def test_kill_9_then_resume_continues_from_the_checkpoint(tmp_path):
     from stable_baselines3.common.save_util import load_from_pkl
 
     assert load_from_pkl(run / "final" / "replay_buffer.pkl").size() == 1200
+    assert (run / "checkpoint" / "rng.pkl").is_file()
+    assert json.loads((run / "done.json").read_text())["wall_clock_s"] > 0
     again = subprocess.run(
         [sys.executable, "-m", "sar.cli", "train", "--config", str(run / "config.yaml"), "--out", str(run)],
         capture_output=True,
@@ -138,3 +141,47 @@ def test_recover_checkpoint_after_a_kill_between_renames(tmp_path):
     (tmp_path / "checkpoint.tmp" / "state.json").write_text('{"num_timesteps": 600}')
     recover_checkpoint(tmp_path)
     assert checkpoint_step(tmp_path) == 600
+
+
+def _echo_agent():
+    from conftest import EchoEnv
+    from sar.agents import make_vec_env
+
+    venv = make_vec_env([lambda: EchoEnv(dim=3)], TINY)
+    return Agent.create(TINY, venv, seed=0)
+
+
+def test_rng_states_come_back_from_a_checkpoint(tmp_path):
+    import random
+
+    import numpy as np
+    import torch
+
+    from sar.train import _restore_rng_state, _rng_state
+
+    agent = _echo_agent()
+    import pickle
+
+    (tmp_path / "rng.pkl").write_bytes(pickle.dumps(_rng_state(agent)))
+
+    def draws():
+        return (
+            torch.rand(3).tolist(),
+            np.random.rand(3).tolist(),  # noqa: NPY002 (the legacy global stream is what we restore)
+            random.random(),
+            agent.model.action_space.sample().tolist(),
+        )
+
+    first = draws()
+    _restore_rng_state(agent, tmp_path / "rng.pkl")
+    assert draws() == first
+
+
+def test_a_second_process_on_one_run_directory_is_refused(tmp_path):
+    from sar.train import _exclusive, train
+
+    run = tmp_path / "run"
+    run.mkdir()
+    cfg = TrainConfig("myoHandReorient8-v0", 100, agent=TINY)
+    with _exclusive(run), pytest.raises(ValueError, match="being trained by another process"):
+        train(cfg, run)

@@ -1,4 +1,5 @@
-"""The ``sar`` command: collect activations, fit a basis, inspect files, roll out a wrapped env.
+"""The ``sar`` command: collect activations, fit a basis, inspect files, roll out a wrapped env, train,
+play (train + fit), evaluate, and run whole paper experiments.
 
 Every user error (bad path, corrupt file, bad numbers) ends with one line on stderr and exit code 2.
 """
@@ -6,10 +7,9 @@ Every user error (bad path, corrupt file, bad numbers) ends with one line on std
 from __future__ import annotations
 
 import sys
-import warnings
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -119,30 +119,28 @@ def fit(
 ) -> None:
     """Fit SAR := PCA(n) -> FastICA -> min-max scaling, print the VAF table, and save the basis."""
     from sar.activations import ActivationSet, Probe
-    from sar.synergies import SynergyBasis, SynergyFitWarning, n_for_vaf, vaf_curve
+    from sar.synergies import fit_reporting_warnings, n_for_vaf, vaf_curve
 
     acts = ActivationSet.load(activations)
     curve = vaf_curve(acts.frames)
     chosen = n if n is not None else n_for_vaf(curve, vaf)
     data_space = space.value if space else ("activation" if acts.probe is Probe.MUSCLE else "action")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", SynergyFitWarning)
-        basis = SynergyBasis.fit(
-            acts.frames,
-            chosen,
-            seed=seed,
-            space=data_space,
-            decoding=decoding.value if decoding else None,
-            whiten=whiten.value,
-            source={
-                "file": activations.name,
-                "env_id": acts.env_id,
-                "episodes": len(acts.episode_lengths),
-                "policy": acts.info.get("policy"),
-            },
-        )
-    for warning in caught:
-        typer.echo(f"warning: {warning.message}", err=True)
+    basis, messages = fit_reporting_warnings(
+        acts.frames,
+        chosen,
+        seed=seed,
+        space=data_space,
+        decoding=decoding.value if decoding else None,
+        whiten=whiten.value,
+        source={
+            "file": activations.name,
+            "env_id": acts.env_id,
+            "episodes": len(acts.episode_lengths),
+            "policy": acts.info.get("policy"),
+        },
+    )
+    for message in messages:
+        typer.echo(f"warning: {message}", err=True)
     _echo(f"{acts.frames.shape[0]} frames x {acts.n_muscles} muscles from {acts.env_id}")
     _vaf_table(curve, chosen, vaf, rows)
     path = basis.save(output)
@@ -257,7 +255,7 @@ def train(
         if env_id is None or out is None:
             raise ValueError("give ENV_ID and --out, or --config path/to/config.yaml")
         cfg = TrainConfig(
-            env_id=env_id,
+            env_id=_env_id(env_id),
             steps=steps,
             method=method,
             seed=seed,
@@ -271,6 +269,162 @@ def train(
         )
     run_dir = run_training(cfg, out, resume=resume)
     _echo(f"finished {cfg.method.value} on {cfg.env_id}: {cfg.steps} samples in {run_dir}")
+
+
+def _env_id(name: str) -> str:
+    """A task short name (``reorient100``) or an env id; an unknown one is refused with the valid names."""
+    from sar.envs import check_env_id
+    from sar.tasks import TASKS
+
+    return TASKS[name].env_id if name in TASKS else check_env_id(name)
+
+
+def _agent_options(n_envs: int, updates_per_step: float, learning_starts: int) -> Any:
+    from sar.agents import AgentConfig
+
+    return AgentConfig(n_envs=n_envs, updates_per_step=updates_per_step, learning_starts=learning_starts)
+
+
+@app.command()
+def play(
+    env_id: Annotated[str, typer.Argument(help="play task: env id or short name, e.g. reorient8")],
+    out: Annotated[Path, typer.Option("--out", help="run directory (synergies go to OUT/synergies/)")],
+    steps: Annotated[int, typer.Option(min=1, help="samples of the play run")] = 100_000,
+    n: Annotated[int, typer.Option("--n", min=1, help="number of synergies to fit")] = 20,
+    episodes: Annotated[int, typer.Option(min=1, help="play-policy episodes to record")] = 1000,
+    keep_percentile: Annotated[
+        float | None, typer.Option(min=0, max=100, help="keep episodes with return >= this percentile")
+    ] = 80.0,
+    seed: Annotated[int, typer.Option()] = 0,
+    n_envs: Annotated[int, typer.Option(min=1)] = 1,
+    updates_per_step: Annotated[float, typer.Option(help="gradient updates per sample")] = 1.0,
+    learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
+    checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
+) -> None:
+    """Train a play policy, record its activations and fit SAR from them (resumes an unfinished run)."""
+    from sar.experiments.phases import fit_synergies_from_play
+    from sar.train import TrainConfig
+    from sar.train import train as run_training
+
+    cfg = TrainConfig(
+        env_id=_env_id(env_id),
+        steps=steps,
+        seed=seed,
+        agent=_agent_options(n_envs, updates_per_step, learning_starts),
+        checkpoint_every=checkpoint_every,
+    )
+    run_training(cfg, out, resume=(out / "config.yaml").exists())
+    path = fit_synergies_from_play(
+        out,
+        out / "synergies",
+        env_id=cfg.env_id,
+        n_synergies=n,
+        episodes=episodes,
+        keep_percentile=keep_percentile,
+        seed=seed,
+        progress=sys.stderr.isatty(),
+    )
+    import json
+
+    fit_info = json.loads((path.parent / "fit.json").read_text())
+    _echo(
+        f"play run {out}: {steps} samples on {cfg.env_id}; {fit_info['frames']} frames from "
+        f"{fit_info['episodes_kept']} episodes -> {n} synergies, VAF {fit_info['vaf']:.3f}"
+    )
+    _echo(f"saved {path}")
+
+
+@app.command("eval")
+def eval_(
+    run: Annotated[Path, typer.Argument(help="a run directory (from sar train / play / run)")],
+    env: Annotated[
+        list[str] | None, typer.Option("--env", help="env id or short name (repeatable; default: the run's)")
+    ] = None,
+    episodes: Annotated[int, typer.Option(min=1)] = 100,
+    seed: Annotated[int, typer.Option(help="seed of the first reset (fixes the episode set)")] = 0,
+    checkpoint: Annotated[bool, typer.Option(help="evaluate the latest checkpoint, not final/")] = False,
+    stochastic: Annotated[bool, typer.Option(help="sample actions instead of the policy's mean")] = False,
+) -> None:
+    """Evaluate a run's policy (with its saved normaliser and action wrapper); JSON to RUN/eval/<env>.json."""
+    from sar.runs import Run, evaluate_run
+
+    opened_run = Run.open(run)
+    for name in env or [opened_run.config.env_id]:
+        result = evaluate_run(
+            opened_run,
+            _env_id(name),
+            episodes,
+            seed,
+            which="checkpoint" if checkpoint else "final",
+            deterministic=not stochastic,
+            progress=sys.stderr.isatty(),
+        )
+        summary = ", ".join(f"{k.removeprefix('eval/')} {v:.4g}" for k, v in result.summary().items())
+        _echo(f"{result.env_id}: {summary}")
+        _echo(f"saved {opened_run.eval_path(result.env_id)}")
+
+
+@app.command()
+def run(
+    experiment: Annotated[str, typer.Argument(help="reorient or locomotion")],
+    preset: Annotated[str, typer.Option(help="budget: smoke (CI), quick (~2 h per method here), paper")] = (
+        "smoke"
+    ),
+    methods: Annotated[str, typer.Option(help="comma-separated: sar, e2e, curr")] = "sar,e2e,curr",
+    seeds: Annotated[str, typer.Option(help="comma-separated seeds, e.g. 0,1,2")] = "0",
+    out: Annotated[Path, typer.Option("--out", help="results root")] = Path("runs"),
+    jobs: Annotated[int, typer.Option(min=1, help="phases run at once, one core group each")] = 1,
+    dry_run: Annotated[bool, typer.Option(help="print the plan and what is done, run nothing")] = False,
+) -> None:
+    """Run a paper experiment: play, synergies, SAR-RL / RL-E2E / RL+Curr, evaluations; skips what is done,
+    resumes what was interrupted, shares the play run between SAR-RL and RL+Curr."""
+    from sar.experiments import get_recipe, plan
+    from sar.experiments.phases import TrainPhase
+    from sar.experiments.runner import execute
+    from sar.experiments.summary import format_table, summarize, write_csv
+
+    recipe = get_recipe(experiment)
+    recipe.budget(preset)
+    try:
+        seed_list = [int(s) for s in seeds.split(",") if s.strip()]
+    except ValueError:
+        raise ValueError(f"--seeds must be comma-separated integers, e.g. 0,1,2; got {seeds!r}") from None
+    phases = plan(recipe, preset, methods, seed_list, out)
+    for phase in phases:
+        if isinstance(phase, TrainPhase) and phase.config.method.value == "sar" and not dry_run:
+            _check_sar_env(recipe, phase)
+    root = out / recipe.name / preset
+    _echo(f"{recipe.name} / {preset}: {recipe.description}; {len(phases)} phases under {root}")
+    for phase in phases:
+        started = isinstance(phase, TrainPhase) and (phase.key / "config.yaml").exists()
+        state = "done" if phase.done() else ("resume" if started else "todo")
+        _echo(f"  [{state:6s}] {phase.key.relative_to(root)}: {phase.describe()}")
+    if dry_run:
+        return
+    outcome = execute(phases, jobs, root=root)
+    rows = summarize(phases)
+    path = write_csv(rows, root / "summary.csv")
+    _echo("success at any step (reorientation) / distance walked in m (locomotion), per eval env:")
+    _echo(format_table(rows, "distance_m" if recipe.name == "locomotion" else "success_any"))
+    _echo(
+        f"{len(outcome.done)} phases done now, {len(outcome.skipped)} already done, "
+        f"{len(outcome.failed)} failed, {len(outcome.blocked)} blocked; table in {path}"
+    )
+    if outcome.failed or outcome.blocked:
+        raise SystemExit(1)
+
+
+def _check_sar_env(recipe: Any, phase: Any) -> None:
+    """Before any training: the recipe's SAR size must fit the train env's muscles (the basis comes later)."""
+    from sar.envs import make_env
+
+    env = make_env(phase.config.env_id)
+    try:
+        muscles = env.action_space.shape[0]
+    finally:
+        env.close()
+    if recipe.n_synergies > muscles:
+        raise ValueError(f"{recipe.name}: {recipe.n_synergies} synergies for {muscles} muscles")
 
 
 def _one_line(exc: BaseException) -> str:

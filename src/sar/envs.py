@@ -55,6 +55,21 @@ def make_env(name: str, **kwargs: Any) -> gym.Env:
             raise ValueError(f"cannot make env {name!r}: {exc}") from exc
 
 
+def check_env_id(name: str) -> str:
+    """``name`` if gymnasium knows it (MyoSuite ids registered first), else a ValueError naming close ones."""
+    import difflib
+
+    import myosuite  # noqa: F401  (importing registers the myo* ids)
+
+    if name in gym.registry:
+        return name
+    close = difflib.get_close_matches(name, list(gym.registry), n=5, cutoff=0.6)
+    from sar.tasks import TASKS
+
+    hint = f"did you mean {', '.join(close)}?" if close else f"paper tasks: {', '.join(TASKS)}"
+    raise ValueError(f"unknown env id {name!r}; {hint}")
+
+
 @contextmanager
 def opened(env: gym.Env | str, **kwargs: Any) -> Iterator[gym.Env]:
     """Use ``env`` as given, or make it from an id and close it afterwards."""

@@ -103,6 +103,17 @@ def check_activations(activations: Any, *, name: str = "activations") -> np.ndar
     return array
 
 
+def fit_reporting_warnings(
+    activations: Any, n_synergies: int, **kwargs: Any
+) -> tuple[SynergyBasis, list[str]]:
+    """:meth:`SynergyBasis.fit`, with its :class:`SynergyFitWarning` messages returned instead of raised or
+    printed (for the CLI and for run logs, which show them as one line each)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SynergyFitWarning)
+        basis = SynergyBasis.fit(activations, n_synergies, **kwargs)
+    return basis, [str(w.message) for w in caught if issubclass(w.category, SynergyFitWarning)]
+
+
 def vaf_curve(activations: Any) -> np.ndarray:
     """Variance accounted for by the first 1..K principal components, from a single PCA fit.
 

@@ -5,22 +5,34 @@ policy through :class:`~sar.wrappers.SynergyActionWrapper`; ``curr`` continues a
 weights, normaliser and replay buffer) on the env. All share :class:`~sar.agents.AgentConfig`, so the
 methods differ only in the wrapper and the starting weights.
 
-A run directory holds ``config.yaml`` (enough to repeat the run), ``checkpoint/`` (model, normaliser,
-replay buffer; the step counter is in the model), ``metrics.csv`` and, when finished, ``final/`` and
-``done.json``. Checkpoints are written every ``checkpoint_every`` samples and when SIGINT or SIGTERM stops
-the run; after kill -9 at most ``checkpoint_every`` samples are repeated on resume. RNG states are not
-restored, so a resumed run continues the same schedule but not the same random stream.
+A run directory holds ``config.yaml`` (enough to repeat the run), ``checkpoint/`` (model with its
+optimisers and step counter, normaliser, replay buffer, RNG states), ``metrics.csv``, TensorBoard event
+files in ``tb/`` (``train/`` scalars from here and SB3's ``train/`` losses; ``eval/`` from :mod:`sar.runs`)
+and, when finished, ``final/`` and ``done.json``. Checkpoints are written every ``checkpoint_every``
+samples and when SIGINT or SIGTERM stops the run; after kill -9 at most ``checkpoint_every`` samples are
+repeated on resume. A resume restores the torch, numpy, python and action-space RNG states of the
+checkpoint; the envs start fresh episodes (a MuJoCo state mid-episode is not saved), so a resumed run is not
+bit-identical to an uninterrupted one.
+
+``curr`` starts its step counter, and with it the linear learning-rate schedule, at 0: the play run ended at
+a rate near 0, and every method then gets the same fresh schedule over its own samples (as the MyoSuite
+tutorial does by calling ``learn`` again on the loaded model).
 """
 
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
+import pickle
+import random
 import shutil
 import signal
 import sys
 import time
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
 from enum import StrEnum
 from pathlib import Path
@@ -33,6 +45,7 @@ from tqdm.auto import tqdm
 from sar.agents import Agent, AgentConfig, make_vec_env
 from sar.envs import make_env
 from sar.synergies import SynergyBasis, as_enum
+from sar.tasks import Metric, task_for_env
 from sar.wrappers import SynergyActionWrapper, check_phi
 
 
@@ -169,7 +182,39 @@ class _Stop:
             signal.signal(sig, handler)
 
 
-def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop):
+ROW_EVERY_EPISODES = 20
+"""metrics.csv gets a row (means over the last 100 episodes) after every 20 finished episodes."""
+
+
+class _Clock:
+    """Wall-clock seconds of a run summed over its resumes (kept in the checkpoint's state.json)."""
+
+    def __init__(self, before: float) -> None:
+        self.before = before
+        self.start = time.monotonic()
+
+    def elapsed(self) -> float:
+        return self.before + time.monotonic() - self.start
+
+
+def _elapsed_before(run_dir: Path) -> float:
+    """Seconds spent before the last checkpoint; for checkpoints without the field, estimated from the last
+    metrics row (its steps/s covers one process from step 0, which is what such runs had)."""
+    state = run_dir / "checkpoint" / "state.json"
+    if not state.is_file():
+        return 0.0
+    data = json.loads(state.read_text())
+    if "elapsed_s" in data:
+        return float(data["elapsed_s"])
+    metrics = run_dir / "metrics.csv"
+    rows = metrics.read_text().strip().splitlines() if metrics.is_file() else []
+    if len(rows) < 2:
+        return 0.0
+    step, _, _, _, sps = (float(x) for x in rows[-1].split(","))
+    return min(step, data["num_timesteps"]) / sps if sps > 0 else 0.0
+
+
+def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clock: _Clock):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Progress(BaseCallback):
@@ -181,6 +226,7 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop):
             self.current = np.zeros(config.agent.n_envs)
             self.any_solved = np.zeros(config.agent.n_envs, dtype=bool)
             self.episodes = 0
+            self.next_row, self.rows_at = ROW_EVERY_EPISODES, 0
             self.last_ckpt = self.num_timesteps
             self.t0, self.n0 = time.time(), self.num_timesteps
             new = not (run_dir / "metrics.csv").exists()
@@ -188,6 +234,7 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop):
             self.writer = csv.writer(self.csv_file)
             if new:
                 self.writer.writerow(["step", "episodes", "train/return", "train/success_any", "train/sps"])
+            self.tb = tensorboard_writer(run_dir)
             self.bar = tqdm(
                 total=config.steps,
                 initial=self.num_timesteps,
@@ -205,12 +252,8 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop):
                 self.solved.append(float(self.any_solved[k]))
                 self.current[k], self.any_solved[k] = 0.0, False
                 self.episodes += 1
-            if dones.any() and self.episodes % 20 == 0:
-                sps = (self.num_timesteps - self.n0) / max(time.time() - self.t0, 1e-9)
-                row = [self.num_timesteps, self.episodes, np.mean(self.returns), np.mean(self.solved), sps]
-                self.writer.writerow(row)
-                self.csv_file.flush()
-                self.bar.set_postfix(ret=f"{row[2]:.1f}", success=f"{row[3]:.2f}")
+            if self.episodes >= self.next_row:  # several envs can finish at once: ">=", not "=="
+                self._write_row()
             self.bar.update(self.num_timesteps - self.bar.n)
             if stop.requested:
                 # SB3 stores this step's transition only if we return True: don't count what isn't stored.
@@ -218,28 +261,107 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop):
                 return False
             return True
 
+        def _write_row(self) -> None:
+            self.next_row = self.episodes + ROW_EVERY_EPISODES
+            self.rows_at = self.episodes
+            sps = (self.num_timesteps - self.n0) / max(time.time() - self.t0, 1e-9)
+            row = [self.num_timesteps, self.episodes, np.mean(self.returns), np.mean(self.solved), sps]
+            self.writer.writerow(row)
+            self.csv_file.flush()
+            if self.tb is not None:
+                keys = ("train/return", "train/success_any", "train/sps")
+                for key, value in zip(keys, row[2:], strict=True):
+                    self.tb.add_scalar(key, value, self.num_timesteps)
+            shown = {"ret": f"{row[2]:.1f}"}
+            if task_for_env(config.env_id).metric is Metric.SUCCESS:  # legs' `solved` is not success
+                shown["success"] = f"{row[3]:.2f}"
+            self.bar.set_postfix(shown, refresh=False)
+
         def _on_rollout_end(self) -> None:
             # After the rollout's transitions are stored: the buffer and the step counter agree.
             if self.num_timesteps - self.last_ckpt >= config.checkpoint_every:
-                save_checkpoint(run_dir, agent, config)
+                save_checkpoint(run_dir, agent, config, clock.elapsed())
                 self.last_ckpt = self.num_timesteps
 
         def _on_training_end(self) -> None:
+            if self.episodes > self.rows_at:  # the episodes since the last row: one final row
+                self._write_row()
             self.bar.close()
             self.csv_file.close()
+            if self.tb is not None:
+                self.tb.close()
 
     return Progress()
 
 
-def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig) -> None:
+def tensorboard_writer(run_dir: Path) -> Any:
+    """A SummaryWriter on ``run_dir/tb``, or None when tensorboard is not installed."""
+    if not _has_tensorboard():
+        return None
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(str(run_dir / "tb"))
+
+
+def _log_losses_to_tensorboard(agent: Agent, run_dir: Path) -> None:
+    """SB3's own scalars (train/actor_loss, train/critic_loss, train/ent_coef, ...) into ``run_dir/tb``."""
+    if not _has_tensorboard():
+        return
+    from stable_baselines3.common.logger import configure
+
+    agent.model.set_logger(configure(str(run_dir / "tb"), ["tensorboard"]))
+
+
+def _has_tensorboard() -> bool:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _rng_state(agent: Agent) -> dict[str, Any]:
+    import torch
+
+    venv = agent.model.get_env()
+    spaces = [agent.model.action_space, *[env.action_space for env in venv.unwrapped.envs]]
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": np.random.get_state(),  # noqa: NPY002 (SB3 and gymnasium may draw from it)
+        "python": random.getstate(),
+        "action_spaces": [space.np_random.bit_generator.state for space in spaces],
+    }
+
+
+def _restore_rng_state(agent: Agent, path: Path) -> None:
+    """Put back what :func:`_rng_state` saved (checkpoints written before RNG saving have no file)."""
+    if not path.is_file():
+        return
+    import torch
+
+    with path.open("rb") as f:
+        state = pickle.load(f)  # our own file, written by _rng_state
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])  # noqa: NPY002
+    random.setstate(state["python"])
+    venv = agent.model.get_env()
+    spaces = [agent.model.action_space, *[env.action_space for env in venv.unwrapped.envs]]
+    for space, saved in zip(spaces, state["action_spaces"], strict=True):
+        space.np_random.bit_generator.state = saved
+
+
+def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig, elapsed_s: float = 0.0) -> None:
     """Write the checkpoint atomically: into checkpoint.tmp, then swap it in."""
     tmp, final, old = run_dir / "checkpoint.tmp", run_dir / "checkpoint", run_dir / "checkpoint.old"
     for stale in (tmp, old):
         if stale.exists():
             shutil.rmtree(stale)
     agent.save(tmp, replay_buffer=config.keep_replay_buffer)
+    with (tmp / "rng.pkl").open("wb") as f:
+        pickle.dump(_rng_state(agent), f)
     # state.json last: a checkpoint directory holding it is complete.
-    (tmp / "state.json").write_text(json.dumps({"num_timesteps": int(agent.model.num_timesteps)}))
+    state = {"num_timesteps": int(agent.model.num_timesteps), "elapsed_s": round(elapsed_s, 1)}
+    (tmp / "state.json").write_text(json.dumps(state))
     if final.exists():
         final.rename(old)
     tmp.rename(final)
@@ -286,6 +408,23 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
             )
     basis = _check_sar_basis(config)
     run_dir.mkdir(parents=True, exist_ok=True)
+    with _exclusive(run_dir):
+        return _train_locked(config, run_dir, basis, resume)
+
+
+@contextmanager
+def _exclusive(run_dir: Path) -> Iterator[None]:
+    """Refuse a second process on one run directory (an advisory lock; the OS drops it when one dies)."""
+    with open(run_dir / ".lock", "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"{run_dir} is being trained by another process; wait or stop it") from None
+        yield
+
+
+def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None, resume: bool) -> Path:
+    saved = run_dir / "config.yaml"
     config.save(saved)
     cfg = config.agent
     venv = make_vec_env([_env_factory(config, basis, rank) for rank in range(cfg.n_envs)], cfg)
@@ -294,24 +433,29 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
     recover_checkpoint(run_dir)
     if resume and checkpoint_step(run_dir) is not None:
         agent = Agent.load(ckpt, cfg, venv, replay_buffer=config.keep_replay_buffer)
+        _restore_rng_state(agent, ckpt / "rng.pkl")
     elif config.method is Method.CURR:
         source = Path(config.init_from) / "final"  # type: ignore[arg-type]
         agent = Agent.load(source, cfg, venv, replay_buffer=config.keep_replay_buffer)
         agent.model.num_timesteps = 0
     else:
         agent = Agent.create(cfg, venv, seed=config.seed)
+    _log_losses_to_tensorboard(agent, run_dir)
+    clock = _Clock(_elapsed_before(run_dir) if resume else 0.0)
     remaining = config.steps - int(agent.model.num_timesteps)
     with _Stop() as stop:
         if remaining > 0:
             agent.model.learn(
                 remaining,
-                callback=_callback(run_dir, config, agent, stop),
+                callback=_callback(run_dir, config, agent, stop, clock),
                 reset_num_timesteps=False,
+                log_interval=50,
             )
-        save_checkpoint(run_dir, agent, config)
+        save_checkpoint(run_dir, agent, config, clock.elapsed())
         if stop.requested:
             raise RunInterrupted(f"stopped at step {agent.model.num_timesteps}; resume with --resume")
     agent.save(run_dir / "final", replay_buffer=config.keep_replay_buffer)
-    (run_dir / "done.json").write_text(json.dumps({"num_timesteps": int(agent.model.num_timesteps)}))
+    done = {"num_timesteps": int(agent.model.num_timesteps), "wall_clock_s": round(clock.elapsed(), 1)}
+    (run_dir / "done.json").write_text(json.dumps(done))
     venv.close()
     return run_dir

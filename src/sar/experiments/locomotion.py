@@ -1,0 +1,47 @@
+"""MyoLegs locomotion (paper, Sec. "SAR enables robust locomotion" and appendix tables).
+
+Play on myoLegWalk-v0, SAR (N = 20, phi = 1: synergies only), SAR-RL on myoLegWalk-v0, zero-shot on rough
+terrain, and few-shot transfer with the same SAR on the hilly, stair and rough terrains.
+"""
+
+from __future__ import annotations
+
+from sar.agents import AgentConfig
+from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
+
+LOCOMOTION = Recipe(
+    name="locomotion",
+    description="MyoLegs: play and SAR-RL on flat walking, zero-shot on rough terrain, transfer to terrains",
+    play_env="myoLegWalk-v0",
+    train_env="myoLegWalk-v0",
+    n_synergies=20,
+    phi=1.0,
+    zero_shot=("myoLegRoughTerrainWalk-v0",),
+    transfer_envs=("myoLegHillyTerrainWalk-v0", "myoLegStairTerrainWalk-v0", "myoLegRoughTerrainWalk-v0"),
+    presets={
+        "smoke": smoke_budget(transfer=600, activation_episodes=3, eval_episodes=1),
+        "quick": Budget(
+            play=250_000,
+            train=250_000,
+            transfer=250_000,
+            agent=QUICK_AGENT,
+            activation_episodes=100,
+            eval_episodes=50,
+            why=(
+                "the hand's quick settings (4 envs, 0.25 updates per sample) at the paper's 1:1 play:train "
+                "ratio; the legs' update is ~1.5x the hand's (3 vs 2 GFLOP), so RL-E2E's 500k samples take "
+                "about 2 h per run on one core"
+            ),
+        ),
+        "paper": Budget(
+            play=1_500_000,
+            train=1_500_000,
+            transfer=2_500_000,
+            agent=AgentConfig(),
+            activation_episodes=1000,
+            eval_episodes=100,
+            checkpoint_every=50_000,
+            why="the paper's budgets (play 1.5M, train 1.5M, transfer 2.5M per terrain)",
+        ),
+    },
+)

@@ -1,0 +1,206 @@
+"""The steps of an experiment: train a run, fit synergies from a play run, evaluate a run on an env.
+
+Each phase is identified by the path it writes, knows the paths it needs, and is done when its output exists,
+so a re-invoked experiment skips finished phases and resumes a training run from its checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from sar.train import Method, TrainConfig, train
+
+
+@dataclass(frozen=True)
+class TrainPhase:
+    """One training run (:func:`sar.train.train`) in ``run_dir``; resumed if it was started before."""
+
+    config: TrainConfig
+    run_dir: Path
+
+    @property
+    def key(self) -> Path:
+        return Path(self.run_dir)
+
+    @property
+    def needs(self) -> tuple[Path, ...]:
+        if self.config.method is Method.SAR:
+            return (Path(self.config.synergies).parent,)  # type: ignore[arg-type]
+        if self.config.method is Method.CURR:
+            return (Path(self.config.init_from),)  # type: ignore[arg-type]
+        return ()
+
+    @property
+    def log_path(self) -> Path:
+        return Path(self.run_dir) / "log.txt"
+
+    @property
+    def steps(self) -> int:
+        return self.config.steps
+
+    def done(self) -> bool:
+        return (Path(self.run_dir) / "done.json").is_file()
+
+    def steps_done(self) -> int:
+        """Samples done so far, from the last line of metrics.csv (0 before the first episodes)."""
+        if self.done():
+            return self.config.steps
+        metrics = Path(self.run_dir) / "metrics.csv"
+        if not metrics.is_file():
+            return 0
+        lines = metrics.read_text().strip().splitlines()
+        try:
+            return int(float(lines[-1].split(",")[0])) if len(lines) > 1 else 0
+        except ValueError:
+            return 0
+
+    def describe(self) -> str:
+        c = self.config
+        return f"train {c.method.value} on {c.env_id}, {c.steps:,} samples"
+
+    def run(self) -> None:
+        train(self.config, self.run_dir, resume=(Path(self.run_dir) / "config.yaml").exists())
+
+
+@dataclass(frozen=True)
+class SynergyPhase:
+    """Record the finished play policy's activations and fit SAR (paper, Sec. "Synergistic Action
+    Representation"): ``out_dir/activations.npz``, ``out_dir/synergies.npz`` and ``out_dir/fit.json``."""
+
+    play_dir: Path
+    out_dir: Path
+    env_id: str
+    n_synergies: int
+    episodes: int
+    keep_percentile: float | None
+    seed: int
+
+    @property
+    def key(self) -> Path:
+        return Path(self.out_dir)
+
+    @property
+    def needs(self) -> tuple[Path, ...]:
+        return (Path(self.play_dir),)
+
+    @property
+    def log_path(self) -> Path:
+        return Path(self.out_dir) / "log.txt"
+
+    steps = 0
+
+    def done(self) -> bool:
+        return (Path(self.out_dir) / "fit.json").is_file()
+
+    def steps_done(self) -> int:
+        return 0
+
+    def describe(self) -> str:
+        return f"record {self.episodes} play episodes on {self.env_id}, fit {self.n_synergies} synergies"
+
+    def run(self) -> None:
+        fit_synergies_from_play(
+            self.play_dir,
+            self.out_dir,
+            env_id=self.env_id,
+            n_synergies=self.n_synergies,
+            episodes=self.episodes,
+            keep_percentile=self.keep_percentile,
+            seed=self.seed,
+        )
+
+
+def fit_synergies_from_play(
+    play_dir: str | Path,
+    out_dir: str | Path,
+    *,
+    env_id: str,
+    n_synergies: int,
+    episodes: int,
+    keep_percentile: float | None,
+    seed: int,
+    progress: bool = False,
+) -> Path:
+    """Roll out the play run's final policy (deterministic, with its saved observation statistics), record
+    activations, fit SAR with ``n_synergies``; returns the basis path. ``fit.json`` is written last."""
+    from sar.activations import record_activations
+    from sar.runs import Run
+    from sar.synergies import fit_reporting_warnings
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    policy = Run.open(play_dir).policy("final", deterministic=True)
+    acts = record_activations(
+        env_id, policy, episodes, seed, keep_percentile=keep_percentile, deterministic=True, progress=progress
+    )
+    acts.save(out_dir / "activations.npz")
+    basis, messages = fit_reporting_warnings(
+        acts.frames,
+        n_synergies,
+        seed=seed,
+        source={"play_run": str(play_dir), "env_id": env_id, "episodes": len(acts.episode_lengths)},
+    )
+    for message in messages:
+        print(f"warning: {message}", file=sys.stderr)
+    path = basis.save(out_dir / "synergies.npz")
+    summary = {
+        "frames": int(acts.frames.shape[0]),
+        "episodes_kept": len(acts.episode_lengths),
+        "unstable_episodes": acts.info["unstable_episodes"],
+        "n_synergies": basis.n_synergies,
+        "vaf": float(basis.explained_vaf),
+        "vaf_curve": [float(v) for v in basis.vaf],
+        "warnings": messages,
+    }
+    (out_dir / "fit.json").write_text(json.dumps(summary, indent=1))
+    return path
+
+
+@dataclass(frozen=True)
+class EvalPhase:
+    """Evaluate the finished run in ``run_dir`` on each of ``env_ids`` (:func:`sar.runs.evaluate_run`); one
+    JSON per env in ``run_dir/eval/``, envs already evaluated are skipped."""
+
+    run_dir: Path
+    env_ids: tuple[str, ...]
+    episodes: int
+    seed: int
+
+    @property
+    def key(self) -> Path:
+        return Path(self.run_dir) / "eval"
+
+    def output(self, env_id: str) -> Path:
+        return self.key / f"{env_id}.json"
+
+    @property
+    def needs(self) -> tuple[Path, ...]:
+        return (Path(self.run_dir),)
+
+    @property
+    def log_path(self) -> Path:
+        return self.key / "log.txt"
+
+    steps = 0
+
+    def done(self) -> bool:
+        return all(self.output(env).is_file() for env in self.env_ids)
+
+    def steps_done(self) -> int:
+        return 0
+
+    def describe(self) -> str:
+        return f"evaluate on {', '.join(self.env_ids)}, {self.episodes} episodes each"
+
+    def run(self) -> None:
+        from sar.runs import evaluate_run
+
+        for env_id in self.env_ids:
+            if not self.output(env_id).is_file():
+                evaluate_run(self.run_dir, env_id, self.episodes, self.seed, output=self.output(env_id))
+
+
+Phase = TrainPhase | SynergyPhase | EvalPhase

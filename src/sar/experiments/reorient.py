@@ -1,0 +1,48 @@
+"""MyoHand reorientation (paper, Sec. "SAR enables generalizable dexterous manipulation" and appendix tables).
+
+Play on myoHandReorient8-v0, SAR from the play policy's activations (N = 20, VAF > 0.8), SAR-RL with
+phi = 0.66 on myoHandReorient100-v0, zero-shot tests on myoHandReorientID-v0 and myoHandReorientOOD-v0.
+"""
+
+from __future__ import annotations
+
+from sar.agents import AgentConfig
+from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
+
+REORIENT = Recipe(
+    name="reorient",
+    description="MyoHand: play on Reorient8, SAR-RL on Reorient100, zero-shot on ID and OOD",
+    play_env="myoHandReorient8-v0",
+    train_env="myoHandReorient100-v0",
+    n_synergies=20,
+    phi=0.66,
+    zero_shot=("myoHandReorientID-v0", "myoHandReorientOOD-v0"),
+    presets={
+        "smoke": smoke_budget(activation_episodes=6, eval_episodes=3),
+        "quick": Budget(
+            play=250_000,
+            train=300_000,
+            agent=QUICK_AGENT,
+            activation_episodes=1000,
+            eval_episodes=500,
+            why=(
+                "measured on this 2-core machine (SB3 torch, one run per core, 1 thread): 1 env at 1 update "
+                "per sample gives 29 samples/s, 4 envs at 0.25 updates per sample 115 samples/s, and "
+                "REFERENCE.md found both learn about equally per wall-clock on this task, so 4 x 0.25 buys "
+                "4x the samples. Sized so that the whole experiment (play 250k + SAR-RL 300k + RL+Curr 300k "
+                "+ RL-E2E 550k = 1.4M samples) ends in about 2.5 h with --jobs 2; each method's own "
+                "samples take about 1.3 h of one core. 500 test episodes per env, as the MyoSuite "
+                "tutorial (the paper: 1000)"
+            ),
+        ),
+        "paper": Budget(
+            play=1_000_000,
+            train=2_000_000,
+            agent=AgentConfig(),
+            activation_episodes=1000,
+            eval_episodes=1000,
+            checkpoint_every=50_000,
+            why="the paper's budgets (play 1M, train 2M) and its one env at one update per sample",
+        ),
+    },
+)

@@ -1,0 +1,120 @@
+"""One table of an experiment's results per run and evaluation env; samples counted from play's start."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sar.evaluate import EvalResult
+from sar.experiments.phases import EvalPhase, Phase, TrainPhase
+from sar.tasks import task_for_env
+from sar.train import Method
+
+COLUMNS = (
+    "seed",
+    "method",
+    "trained_on",
+    "samples_total",
+    "wall_clock_h_total",
+    "eval_env",
+    "episodes",
+    "unstable_episodes",
+    "success_any",
+    "success_final",
+    "distance_m",
+    "return",
+)
+
+
+def _wall_clock_s(run_dir: Path) -> float | None:
+    done = run_dir / "done.json"
+    if not done.is_file():
+        return None
+    return json.loads(done.read_text()).get("wall_clock_s")
+
+
+def _play_dir(config: Any) -> Path | None:
+    if config.method is Method.SAR:
+        return Path(config.synergies).parent.parent / "play"
+    if config.method is Method.CURR:
+        return Path(config.init_from)
+    return None
+
+
+def summarize(phases: Sequence[Phase]) -> list[dict[str, Any]]:
+    """Rows for every evaluation that exists on disk; samples and wall-clock include the play run's for
+    SAR-RL and RL+Curr (paper: budgets are counted from the start of play)."""
+    runs = {p.key: p for p in phases if isinstance(p, TrainPhase)}
+    rows = []
+    evaluations = [
+        (phase, phase.output(env))
+        for phase in phases
+        if isinstance(phase, EvalPhase)
+        for env in phase.env_ids
+        if phase.output(env).is_file()
+    ]
+    for phase, output in evaluations:
+        run = runs[Path(phase.run_dir)]
+        config = run.config
+        samples, clock = config.steps, _wall_clock_s(run.run_dir)
+        play = _play_dir(config)
+        if play is not None and play in runs:
+            samples += runs[play].config.steps
+            play_clock = _wall_clock_s(play)
+            clock = None if clock is None or play_clock is None else clock + play_clock
+        result = EvalResult.load(output)
+        rows.append(
+            {
+                "seed": config.seed,
+                "method": config.method.value,
+                "trained_on": config.env_id,
+                "samples_total": samples,
+                "wall_clock_h_total": None if clock is None else round(clock / 3600, 2),
+                "eval_env": result.env_id,
+                "episodes": len(result.episodes),
+                "unstable_episodes": result.unstable_episodes,
+                "success_any": round(result.success_any, 4),
+                "success_final": round(result.success_final, 4),
+                "distance_m": round(result.mean_distance, 3),
+                "return": round(result.mean_return, 2),
+            }
+        )
+    return rows
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def format_table(rows: Sequence[dict[str, Any]], metric: str = "success_any") -> str:
+    """Runs as rows, evaluation envs (by task name) as columns of ``metric``."""
+    if not rows:
+        return "(no evaluations yet)"
+    envs = list(dict.fromkeys(r["eval_env"] for r in rows))
+    keys = list(dict.fromkeys((r["seed"], r["method"], r["trained_on"]) for r in rows))
+    head = ["seed", "method", "trained on", "samples", "hours", *[task_for_env(e).name for e in envs]]
+    lines = [head]
+    for seed, method, trained_on in keys:
+        mine = [r for r in rows if (r["seed"], r["method"], r["trained_on"]) == (seed, method, trained_on)]
+        by_env = {r["eval_env"]: r[metric] for r in mine}
+        hours = mine[0]["wall_clock_h_total"]
+        lines.append(
+            [
+                str(seed),
+                method,
+                task_for_env(trained_on).name,
+                f"{mine[0]['samples_total']:,}",
+                "-" if hours is None else f"{hours:.2f}",
+                *[f"{by_env[e]:.3f}" if e in by_env else "-" for e in envs],
+            ]
+        )
+    widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)) for line in lines)

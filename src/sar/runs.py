@@ -1,0 +1,115 @@
+"""A run directory as an object: its config, its policy, and envs built as the policy saw them.
+
+Evaluation goes through here so that a policy is always paired with the action wrapper and the observation
+statistics it was trained with (paper, Sec. "Testing phases": zero-shot tests reuse the trained policy
+unchanged; nothing is retrained or refitted).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from sar.agents import Agent
+from sar.envs import make_env
+from sar.evaluate import EvalResult, evaluate
+from sar.policies import Policy
+from sar.synergies import SynergyBasis
+from sar.train import Method, TrainConfig, checkpoint_step, tensorboard_writer
+from sar.wrappers import SynergyActionWrapper
+
+
+@dataclass(frozen=True)
+class Run:
+    """The run in ``path`` (a directory written by :func:`sar.train.train`)."""
+
+    path: Path
+
+    @classmethod
+    def open(cls, path: str | Path) -> Run:
+        path = Path(path)
+        if not (path / "config.yaml").is_file():
+            raise ValueError(f"{path}: not a run directory (no config.yaml); give the --out of `sar train`")
+        return cls(path)
+
+    @property
+    def config(self) -> TrainConfig:
+        return TrainConfig.load(self.path / "config.yaml")
+
+    @property
+    def done(self) -> bool:
+        return (self.path / "done.json").is_file()
+
+    @property
+    def steps_done(self) -> int:
+        """Samples of the finished run, or of its last checkpoint (0 if none)."""
+        if self.done:
+            return int(json.loads((self.path / "done.json").read_text())["num_timesteps"])
+        return checkpoint_step(self.path) or 0
+
+    def agent(self, which: str = "final") -> Agent:
+        """The saved agent: ``final`` (a finished run) or ``checkpoint`` (the latest checkpoint)."""
+        if which not in ("final", "checkpoint"):
+            raise ValueError(f"which must be 'final' or 'checkpoint'; got {which!r}")
+        directory = self.path / which
+        if not (directory / "model.zip").is_file():
+            hint = "the run has not finished; use --checkpoint" if which == "final" else "no checkpoint yet"
+            raise ValueError(f"{self.path}: no {which}/model.zip ({hint})")
+        return Agent.load(directory, self.config.agent, None)
+
+    def policy(self, which: str = "final", deterministic: bool = True) -> Policy:
+        return self.agent(which).policy(deterministic)
+
+    def make_env(self, env_id: str | None = None) -> gym.Env:
+        """``env_id`` (default: the run's own env) wrapped as the run's policy acts on it."""
+        config = self.config
+        env = make_env(env_id or config.env_id)
+        if config.method is Method.SAR:
+            basis = SynergyBasis.load(config.synergies)  # type: ignore[arg-type]
+            env = SynergyActionWrapper(env, basis, config.phi, decoding=config.decoding)
+        return env
+
+    def eval_path(self, env_id: str) -> Path:
+        return self.path / "eval" / f"{env_id}.json"
+
+
+def evaluate_run(
+    run: Run | str | Path,
+    env_id: str | None = None,
+    episodes: int = 100,
+    seed: int = 0,
+    *,
+    which: str = "final",
+    deterministic: bool = True,
+    progress: bool = False,
+    output: str | Path | None = None,
+) -> EvalResult:
+    """Evaluate a run's saved policy on ``env_id`` (default: its training env) and save the JSON.
+
+    The result goes to ``run/eval/<env_id>.json`` (or ``output``), and its summary to the run's TensorBoard
+    log as ``eval/<env_id>/...`` scalars at the run's step count.
+    """
+    run = run if isinstance(run, Run) else Run.open(run)
+    env_id = env_id or run.config.env_id
+    policy = run.policy(which, deterministic)
+    env = run.make_env(env_id)
+    try:
+        result = evaluate(policy, env, episodes, seed, deterministic, progress=progress)
+    finally:
+        env.close()
+    result.save(output or run.eval_path(env_id))
+    _log_scalars(run.path, env_id, result.summary(), run.steps_done)
+    return result
+
+
+def _log_scalars(run_dir: Path, env_id: str, summary: dict[str, Any], step: int) -> None:
+    writer = tensorboard_writer(run_dir)
+    if writer is None:
+        return
+    for key, value in summary.items():
+        writer.add_scalar(key.replace("eval/", f"eval/{env_id}/", 1), value, step)
+    writer.close()

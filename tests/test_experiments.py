@@ -1,0 +1,180 @@
+"""Recipes, plans and the local runner (fast tier: no MyoSuite, fake phases where the runner is tested)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from sar.experiments import RECIPES, get_recipe, parse_methods, plan, total_samples
+from sar.experiments.phases import EvalPhase, SynergyPhase, TrainPhase
+from sar.experiments.runner import _core_slots, execute
+from sar.experiments.summary import format_table, summarize
+from sar.train import Method
+
+
+@pytest.mark.parametrize("name", sorted(RECIPES))
+@pytest.mark.parametrize("preset", ["smoke", "quick", "paper"])
+def test_every_method_gets_the_same_total_samples(name, preset, tmp_path):
+    recipe = get_recipe(name)
+    phases = plan(recipe, preset, "sar,e2e,curr", [0, 1], tmp_path)
+    budget = recipe.budget(preset)
+    runs = [p for p in phases if isinstance(p, TrainPhase) and p.config.method is not Method.PLAY]
+    assert len(runs) == 2 * 3 * (1 + (len(recipe.transfer_envs) if budget.transfer else 0))
+    by_target: dict[tuple[int, str], set[int]] = {}
+    for run in runs:
+        by_target.setdefault((run.config.seed, run.config.env_id + str(run.run_dir.parent)), set()).add(
+            total_samples(phases, run.run_dir)
+        )
+    assert all(len(totals) == 1 for totals in by_target.values()), by_target
+    main = {total_samples(phases, r.run_dir) for r in runs if r.run_dir.parent.name.startswith("seed")}
+    assert main == {budget.play + budget.train}
+    # identical hyperparameters across the three conditions and the play run
+    assert len({p.config.agent for p in phases if isinstance(p, TrainPhase)}) == 1
+
+
+def test_plan_shares_play_and_orders_dependencies(tmp_path):
+    phases = plan(get_recipe("reorient"), "smoke", ["sar", "curr"], [3], tmp_path)
+    root = tmp_path / "reorient" / "smoke" / "seed3"
+    keys = [p.key for p in phases]
+    assert keys.count(root / "play") == 1
+    for i, phase in enumerate(phases):
+        for need in phase.needs:
+            assert need in keys[:i], f"{phase.key} comes before {need}"
+    sar = next(p for p in phases if isinstance(p, TrainPhase) and p.config.method is Method.SAR)
+    assert sar.config.synergies == str(root / "synergies" / "synergies.npz")
+    assert sar.config.phi == 0.66
+    curr = next(p for p in phases if isinstance(p, TrainPhase) and p.config.method is Method.CURR)
+    assert curr.config.init_from == str(root / "play")
+    evals = [p for p in phases if isinstance(p, EvalPhase)]
+    assert {p.env_ids for p in evals} == {
+        ("myoHandReorient100-v0", "myoHandReorientID-v0", "myoHandReorientOOD-v0")
+    }
+    # e2e alone needs no play run and no synergies
+    alone = plan(get_recipe("reorient"), "smoke", "e2e", [0], tmp_path)
+    assert not any(isinstance(p, SynergyPhase) for p in alone)
+    assert [p.config.method for p in alone if isinstance(p, TrainPhase)] == [Method.E2E]
+
+
+def test_locomotion_plans_transfer_to_each_terrain(tmp_path):
+    recipe = get_recipe("locomotion")
+    phases = plan(recipe, "smoke", "sar", [0], tmp_path)
+    transfer = [p for p in phases if isinstance(p, TrainPhase) and "transfer" in p.run_dir.parts]
+    assert sorted(p.config.env_id for p in transfer) == sorted(recipe.transfer_envs)
+    assert all(p.config.phi == 1.0 for p in transfer)
+
+
+def test_bad_names_are_refused_with_the_valid_ones(tmp_path):
+    with pytest.raises(ValueError, match="unknown experiment 'hand'; choose one of reorient, locomotion"):
+        get_recipe("hand")
+    with pytest.raises(
+        ValueError, match="unknown preset 'fast' for reorient; choose one of smoke, quick, paper"
+    ):
+        get_recipe("reorient").budget("fast")
+    with pytest.raises(ValueError, match="unknown method 'play'; choose from sar, e2e, curr"):
+        parse_methods("sar,play")
+    with pytest.raises(ValueError, match="no seeds"):
+        plan(get_recipe("reorient"), "smoke", "sar", [], tmp_path)
+
+
+def test_quick_presets_say_how_they_were_chosen():
+    for recipe in RECIPES.values():
+        assert recipe.presets["quick"].why and recipe.presets["paper"].agent.n_envs == 1
+
+
+# ---------------------------------------------------------------- the runner, on fake phases
+@dataclasses.dataclass(frozen=True)
+class FakePhase:
+    """Writes ``key`` after ``seconds``; exits 3 instead if ``fail``. Records its start and end times."""
+
+    key: Path
+    needs: tuple[Path, ...] = ()
+    seconds: float = 0.0
+    fail: bool = False
+    steps: int = 10
+
+    @property
+    def log_path(self) -> Path:
+        return self.key.with_suffix(".log")
+
+    def done(self) -> bool:
+        return self.key.is_file()
+
+    def steps_done(self) -> int:
+        return 0
+
+    def describe(self) -> str:
+        return "fake"
+
+    def run(self) -> None:
+        start = time.time()
+        time.sleep(self.seconds)
+        if self.fail:
+            raise SystemExit(3)
+        self.key.write_text(
+            json.dumps({"start": start, "end": time.time(), "cpus": len(os.sched_getaffinity(0))})
+        )
+
+
+def test_runner_respects_dependencies_and_skips_what_is_done(tmp_path):
+    a, b, c = (tmp_path / n for n in "abc")
+    phases = [FakePhase(c, needs=(b,)), FakePhase(b, needs=(a,)), FakePhase(a)]
+    outcome = execute(phases, jobs=1, poll_s=0.05)
+    assert len(outcome.done) == 3
+    times = {p.name: json.loads(p.read_text()) for p in (a, b, c)}
+    assert times["a"]["end"] <= times["b"]["start"] and times["b"]["end"] <= times["c"]["start"]
+    again = execute(phases, jobs=1, poll_s=0.05)
+    assert (len(again.done), len(again.skipped)) == (0, 3)
+
+
+def test_runner_reports_failures_and_blocks_their_dependents(tmp_path):
+    bad, after, other = tmp_path / "bad", tmp_path / "after", tmp_path / "other"
+    outcome = execute(
+        [FakePhase(bad, fail=True), FakePhase(after, needs=(bad,)), FakePhase(other)], jobs=2, poll_s=0.05
+    )
+    assert [p.key for p in outcome.failed] == [bad]
+    assert [p.key for p in outcome.blocked] == [after]
+    assert [p.key for p in outcome.done] == [other]
+    assert not after.exists()
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 CPUs")
+def test_two_jobs_run_at_once_on_their_own_cores(tmp_path):
+    x, y = tmp_path / "x", tmp_path / "y"
+    execute([FakePhase(x, seconds=1.5), FakePhase(y, seconds=1.5)], jobs=2, poll_s=0.05)
+    tx, ty = json.loads(x.read_text()), json.loads(y.read_text())
+    assert tx["start"] < ty["end"] and ty["start"] < tx["end"]  # they overlapped
+    assert tx["cpus"] == ty["cpus"] == len(os.sched_getaffinity(0)) // 2
+    slots = _core_slots(2)
+    assert slots is not None and not set(slots[0]) & set(slots[1])
+
+
+def test_summary_of_nothing_yet(tmp_path):
+    phases = plan(get_recipe("reorient"), "smoke", "sar,e2e,curr", [0], tmp_path)
+    assert summarize(phases) == []
+    assert format_table([]) == "(no evaluations yet)"
+
+
+def test_the_presets_table_in_the_docs_matches_the_code():
+    text = (Path(__file__).parents[1] / "docs" / "experiments.md").read_text()
+    for recipe in RECIPES.values():
+        for name, b in recipe.presets.items():
+            a = b.agent
+            cells = [
+                recipe.name,
+                name,
+                f"{b.play:,}",
+                f"{b.train:,}",
+                f"{b.transfer:,}" if b.transfer else "-",
+            ]
+            cells += [f"{b.play + b.train:,}"]
+            cells += [
+                f"{a.n_envs} x {a.updates_per_step:g}",
+                str(b.activation_episodes),
+                str(b.eval_episodes),
+            ]
+            assert "| " + " | ".join(cells) + " |" in text, cells

@@ -1,0 +1,105 @@
+"""`sar run` end to end on real MyoSuite envs at the smoke preset, then `sar eval` on one of its runs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.myosuite, pytest.mark.slow]
+
+
+def _sar(*args: str, timeout: float = 900) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sar.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def _tags(run_dir: Path) -> set[str]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tags: set[str] = set()
+    for events in (run_dir / "tb").glob("events.out.tfevents.*"):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        tags |= set(acc.Tags()["scalars"])
+    return tags
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    done = _sar("run", "reorient", "--preset", "smoke", "--out", str(out), "--jobs", "2")
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out / "reorient" / "smoke", done
+
+
+def test_smoke_run_writes_every_phase(smoke_run):
+    root, done = smoke_run
+    seed = root / "seed0"
+    steps = {
+        m: json.loads((seed / m / "done.json").read_text())["num_timesteps"]
+        for m in ("play", "sar", "curr", "e2e")
+    }
+    # identical total samples from the start of play: what the runs actually did, not what was planned
+    assert steps["play"] + steps["sar"] == steps["play"] + steps["curr"] == steps["e2e"] == 1200
+    for method in ("sar", "curr", "e2e"):
+        for env in ("myoHandReorient100-v0", "myoHandReorientID-v0", "myoHandReorientOOD-v0"):
+            result = json.loads((seed / method / "eval" / f"{env}.json").read_text())
+            assert len(result["episodes"]) == 3 and result["env_id"] == env
+        assert (seed / method / "metrics.csv").is_file() and (seed / method / "log.txt").is_file()
+        tags = _tags(seed / method)
+        assert {"train/return", "train/success_any", "eval/myoHandReorientID-v0/success_any"} <= tags
+    fit = json.loads((seed / "synergies" / "fit.json").read_text())
+    assert fit["n_synergies"] == 20 and fit["frames"] > 0
+    with (root / "summary.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 9 and {r["samples_total"] for r in rows} == {"1200"}
+    assert "reorient-ood" in done.stdout
+    assert "8 phases done now, 0 already done, 0 failed, 0 blocked" in done.stdout
+
+
+def test_rerun_skips_everything(smoke_run):
+    root, _ = smoke_run
+    again = _sar("run", "reorient", "--preset", "smoke", "--out", str(root.parent.parent), timeout=120)
+    assert again.returncode == 0, again.stderr
+    assert "0 phases done now, 8 already done" in again.stdout
+
+
+def test_eval_command_on_a_sar_run(smoke_run):
+    root, _ = smoke_run
+    run = root / "seed0" / "sar"
+    done = _sar("eval", str(run), "--env", "reorient8", "--episodes", "2", "--seed", "5", timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = json.loads((run / "eval" / "myoHandReorient8-v0.json").read_text())
+    assert result["seed"] == 5 and len(result["episodes"]) == 2
+    assert "myoHandReorient8-v0: success_any" in done.stdout
+    bad = _sar("eval", str(root), timeout=60)
+    assert bad.returncode == 2 and "not a run directory" in bad.stderr
+
+
+def test_play_command_trains_and_fits(tmp_path):
+    out = tmp_path / "play"
+    args = ["play", "reorient8", "--out", str(out), "--steps", "400", "--learning-starts", "100"]
+    done = _sar(*args, "--episodes", "4", "--n", "5", "--keep-percentile", "0", timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (out / "synergies" / "synergies.npz").is_file() and (out / "final" / "model.zip").is_file()
+    assert "-> 5 synergies, VAF" in done.stdout
+
+
+def test_locomotion_smoke_trains_sar_and_transfers_to_each_terrain(tmp_path):
+    done = _sar(
+        "run", "locomotion", "--preset", "smoke", "--methods", "sar", "--out", str(tmp_path), "--jobs", "2"
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    seed = tmp_path / "locomotion" / "smoke" / "seed0"
+    for env in ("myoLegHillyTerrainWalk-v0", "myoLegStairTerrainWalk-v0", "myoLegRoughTerrainWalk-v0"):
+        result = json.loads((seed / "transfer" / env / "sar" / "eval" / f"{env}.json").read_text())
+        assert result["metric"] == "distance" and len(result["episodes"]) == 1
+    zero_shot = json.loads((seed / "sar" / "eval" / "myoLegRoughTerrainWalk-v0.json").read_text())
+    assert zero_shot["env_id"] == "myoLegRoughTerrainWalk-v0"
+    assert "walk-rough" in done.stdout
