@@ -185,6 +185,10 @@ def test_run_and_eval_refuse_bad_names_before_anything_runs(tmp_path):
     )
     assert_user_error(sar("run", "reorient", "--seeds", "0,x", "--out", out), "--seeds must be")
     assert_user_error(sar("eval", str(tmp_path)), "not a run directory")
+    assert_user_error(
+        sar("train", "reorient8", "--algo", "crossq", "--out", str(tmp_path / "a")),
+        "algo must be one of sac, tqc",
+    )
     assert not (tmp_path / "runs").exists()
 
 

@@ -242,9 +242,9 @@ def train(
     learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
     checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
+    algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
 ) -> None:
     """Train one run (SAC with the paper's settings); Ctrl-C checkpoints first, --resume continues."""
-    from sar.agents import AgentConfig
     from sar.train import TrainConfig
     from sar.train import train as run_training
 
@@ -259,9 +259,7 @@ def train(
             steps=steps,
             method=method,
             seed=seed,
-            agent=AgentConfig(
-                n_envs=n_envs, updates_per_step=updates_per_step, learning_starts=learning_starts
-            ),
+            agent=_agent_options(n_envs, updates_per_step, learning_starts, algo),
             synergies=str(synergies) if synergies else None,
             phi=phi,
             init_from=str(init_from) if init_from else None,
@@ -279,10 +277,12 @@ def _env_id(name: str) -> str:
     return TASKS[name].env_id if name in TASKS else check_env_id(name)
 
 
-def _agent_options(n_envs: int, updates_per_step: float, learning_starts: int) -> Any:
+def _agent_options(n_envs: int, updates_per_step: float, learning_starts: int, algo: str = "sac") -> Any:
     from sar.agents import AgentConfig
 
-    return AgentConfig(n_envs=n_envs, updates_per_step=updates_per_step, learning_starts=learning_starts)
+    return AgentConfig(
+        algo=algo, n_envs=n_envs, updates_per_step=updates_per_step, learning_starts=learning_starts
+    )
 
 
 @app.command()
@@ -300,6 +300,7 @@ def play(
     updates_per_step: Annotated[float, typer.Option(help="gradient updates per sample")] = 1.0,
     learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
     checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
+    algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
 ) -> None:
     """Train a play policy, record its activations and fit SAR from them (resumes an unfinished run)."""
     from sar.experiments.phases import fit_synergies_from_play
@@ -310,7 +311,7 @@ def play(
         env_id=_env_id(env_id),
         steps=steps,
         seed=seed,
-        agent=_agent_options(n_envs, updates_per_step, learning_starts),
+        agent=_agent_options(n_envs, updates_per_step, learning_starts, algo),
         checkpoint_every=checkpoint_every,
     )
     run_training(cfg, out, resume=(out / "config.yaml").exists())
