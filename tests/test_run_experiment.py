@@ -54,6 +54,11 @@ def test_smoke_run_writes_every_phase(smoke_run):
         assert (seed / method / "metrics.csv").is_file() and (seed / method / "log.txt").is_file()
         tags = _tags(seed / method)
         assert {"train/return", "train/success_any", "eval/myoHandReorientID-v0/success_any"} <= tags
+    # RL+Curr continues the play policy without a random warm-up; SAR-RL keeps the basis it trained with
+    from stable_baselines3 import SAC
+
+    assert SAC.load(seed / "curr" / "final" / "model.zip", device="cpu").learning_starts == 0
+    assert (seed / "sar" / "synergies.npz").is_file()
     fit = json.loads((seed / "synergies" / "fit.json").read_text())
     assert fit["n_synergies"] == 20 and fit["frames"] > 0
     with (root / "summary.csv").open() as f:

@@ -185,3 +185,15 @@ def test_a_second_process_on_one_run_directory_is_refused(tmp_path):
     cfg = TrainConfig("myoHandReorient8-v0", 100, agent=TINY)
     with _exclusive(run), pytest.raises(ValueError, match="being trained by another process"):
         train(cfg, run)
+
+
+def test_resume_drops_metrics_rows_written_after_the_checkpoint(tmp_path):
+    from sar.train import _drop_metrics_after
+
+    metrics = tmp_path / "metrics.csv"
+    metrics.write_text("step,episodes,train/return,train/success_any,train/sps\n100,20,1,0,5\n300,40,2,0,5\n")
+    _drop_metrics_after(metrics, 200)
+    assert metrics.read_text().splitlines() == [
+        "step,episodes,train/return,train/success_any,train/sps",
+        "100,20,1,0,5",
+    ]

@@ -362,7 +362,7 @@ def eval_(
         )
         summary = ", ".join(f"{k.removeprefix('eval/')} {v:.4g}" for k, v in result.summary().items())
         _echo(f"{result.env_id}: {summary}")
-        _echo(f"saved {opened_run.eval_path(result.env_id)}")
+        _echo(f"saved {opened_run.eval_path(result.env_id, 'checkpoint' if checkpoint else 'final')}")
 
 
 @app.command()

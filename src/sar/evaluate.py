@@ -9,6 +9,7 @@ distance averages by the stated rule :attr:`EvalResult.stable`.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -107,9 +108,12 @@ class EvalResult:
         }
 
     def save(self, path: str | Path) -> Path:
+        """Write the JSON atomically (a kill leaves no truncated file that looks finished)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_json(), indent=1))
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.to_json(), indent=1))
+        os.replace(tmp, path)
         return path
 
     @classmethod

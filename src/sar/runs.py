@@ -69,12 +69,14 @@ class Run:
         config = self.config
         env = make_env(env_id or config.env_id)
         if config.method is Method.SAR:
-            basis = SynergyBasis.load(config.synergies)  # type: ignore[arg-type]
+            kept = self.path / "synergies.npz"  # the copy the run trained with, if it has one
+            basis = SynergyBasis.load(kept if kept.is_file() else config.synergies)  # type: ignore[arg-type]
             env = SynergyActionWrapper(env, basis, config.phi, decoding=config.decoding)
         return env
 
-    def eval_path(self, env_id: str) -> Path:
-        return self.path / "eval" / f"{env_id}.json"
+    def eval_path(self, env_id: str, which: str = "final") -> Path:
+        """``eval/<env>.json`` for the final policy, ``eval/<env>.checkpoint.json`` for the checkpoint."""
+        return self.path / "eval" / (f"{env_id}.json" if which == "final" else f"{env_id}.{which}.json")
 
 
 def evaluate_run(
@@ -90,7 +92,8 @@ def evaluate_run(
 ) -> EvalResult:
     """Evaluate a run's saved policy on ``env_id`` (default: its training env) and save the JSON.
 
-    The result goes to ``run/eval/<env_id>.json`` (or ``output``), and its summary to the run's TensorBoard
+    The result goes to ``run/eval/<env_id>.json`` (``<env_id>.checkpoint.json`` for the checkpoint, or
+    ``output``), and its summary to the run's TensorBoard
     log as ``eval/<env_id>/...`` scalars at the run's step count.
     """
     run = run if isinstance(run, Run) else Run.open(run)
@@ -101,7 +104,7 @@ def evaluate_run(
         result = evaluate(policy, env, episodes, seed, deterministic, progress=progress)
     finally:
         env.close()
-    result.save(output or run.eval_path(env_id))
+    result.save(output or run.eval_path(env_id, which))
     _log_scalars(run.path, env_id, result.summary(), run.steps_done)
     return result
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import fcntl
 import json
+import os
 import pickle
 import random
 import shutil
@@ -234,7 +235,8 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clo
             self.writer = csv.writer(self.csv_file)
             if new:
                 self.writer.writerow(["step", "episodes", "train/return", "train/success_any", "train/sps"])
-            self.tb = tensorboard_writer(run_dir)
+            # after kill -9, points past the checkpoint are dropped and written again
+            self.tb = tensorboard_writer(run_dir, purge_step=self.num_timesteps or None)
             self.bar = tqdm(
                 total=config.steps,
                 initial=self.num_timesteps,
@@ -277,8 +279,9 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clo
                 shown["success"] = f"{row[3]:.2f}"
             self.bar.set_postfix(shown, refresh=False)
 
-        def _on_rollout_end(self) -> None:
-            # After the rollout's transitions are stored: the buffer and the step counter agree.
+        def _on_rollout_start(self) -> None:
+            # After the last rollout's transitions are stored and its gradient steps done: buffer, weights
+            # and step counter agree.
             if self.num_timesteps - self.last_ckpt >= config.checkpoint_every:
                 save_checkpoint(run_dir, agent, config, clock.elapsed())
                 self.last_ckpt = self.num_timesteps
@@ -294,13 +297,21 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clo
     return Progress()
 
 
-def tensorboard_writer(run_dir: Path) -> Any:
+def write_json_atomically(path: Path, data: Any, indent: int | None = None) -> Path:
+    """Write JSON to ``path`` via a temporary file and a rename: a kill leaves the old file or none."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=indent))
+    os.replace(tmp, path)
+    return path
+
+
+def tensorboard_writer(run_dir: Path, purge_step: int | None = None) -> Any:
     """A SummaryWriter on ``run_dir/tb``, or None when tensorboard is not installed."""
     if not _has_tensorboard():
         return None
     from torch.utils.tensorboard import SummaryWriter
 
-    return SummaryWriter(str(run_dir / "tb"))
+    return SummaryWriter(str(run_dir / "tb"), purge_step=purge_step)
 
 
 def _log_losses_to_tensorboard(agent: Agent, run_dir: Path) -> None:
@@ -394,19 +405,18 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
             another run (use ``resume=True`` to continue it).
     """
     run_dir = Path(run_dir)
+    saved = run_dir / "config.yaml"
+    if saved.exists() and TrainConfig.load(saved) != config:
+        raise ValueError(f"{saved} differs from the given config; resume with that file (--config {saved})")
     if (run_dir / "done.json").is_file():
         return run_dir
-    saved = run_dir / "config.yaml"
-    if saved.exists():
-        if not resume:
-            raise ValueError(
-                f"{run_dir} already holds a run; pass --resume to continue it or choose another --out"
-            )
-        if TrainConfig.load(saved) != config:
-            raise ValueError(
-                f"{saved} differs from the given config; resume with that file (--config {saved})"
-            )
+    if saved.exists() and not resume:
+        raise ValueError(
+            f"{run_dir} already holds a run; pass --resume to continue it or choose another --out"
+        )
     basis = _check_sar_basis(config)
+    if config.method is Method.CURR and not (Path(config.init_from) / "final" / "model.zip").is_file():  # type: ignore[arg-type]
+        raise ValueError(f"init_from {config.init_from}: not a finished run (no final/model.zip)")
     run_dir.mkdir(parents=True, exist_ok=True)
     with _exclusive(run_dir):
         return _train_locked(config, run_dir, basis, resume)
@@ -423,9 +433,21 @@ def _exclusive(run_dir: Path) -> Iterator[None]:
         yield
 
 
+def _drop_metrics_after(metrics: Path, step: int) -> None:
+    """Rows written after the checkpoint a resume starts from (the run repeats those samples)."""
+    if not metrics.is_file():
+        return
+    lines = metrics.read_text().splitlines(keepends=True)
+    kept = lines[:1] + [line for line in lines[1:] if line.strip() and float(line.split(",")[0]) <= step]
+    if len(kept) != len(lines):
+        metrics.write_text("".join(kept))
+
+
 def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None, resume: bool) -> Path:
     saved = run_dir / "config.yaml"
     config.save(saved)
+    if basis is not None and not (run_dir / "synergies.npz").is_file():
+        basis.save(run_dir / "synergies.npz")  # the run keeps the basis it was trained with
     cfg = config.agent
     venv = make_vec_env([_env_factory(config, basis, rank) for rank in range(cfg.n_envs)], cfg)
     venv.seed(config.seed)
@@ -434,10 +456,16 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
     if resume and checkpoint_step(run_dir) is not None:
         agent = Agent.load(ckpt, cfg, venv, replay_buffer=config.keep_replay_buffer)
         _restore_rng_state(agent, ckpt / "rng.pkl")
+        step = int(agent.model.num_timesteps)
+        venv.seed(config.seed + step)  # loading reseeded the envs with the run's seed: don't replay episodes
+        _drop_metrics_after(run_dir / "metrics.csv", step)
     elif config.method is Method.CURR:
         source = Path(config.init_from) / "final"  # type: ignore[arg-type]
         agent = Agent.load(source, cfg, venv, replay_buffer=config.keep_replay_buffer)
         agent.model.num_timesteps = 0
+        agent.model.learning_starts = 0  # the play policy acts from the first step; no random warm-up
+        agent.model.seed = config.seed
+        venv.seed(config.seed)
     else:
         agent = Agent.create(cfg, venv, seed=config.seed)
     _log_losses_to_tensorboard(agent, run_dir)
@@ -456,6 +484,6 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
             raise RunInterrupted(f"stopped at step {agent.model.num_timesteps}; resume with --resume")
     agent.save(run_dir / "final", replay_buffer=config.keep_replay_buffer)
     done = {"num_timesteps": int(agent.model.num_timesteps), "wall_clock_s": round(clock.elapsed(), 1)}
-    (run_dir / "done.json").write_text(json.dumps(done))
+    write_json_atomically(run_dir / "done.json", done)
     venv.close()
     return run_dir

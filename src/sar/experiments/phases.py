@@ -6,12 +6,13 @@ so a re-invoked experiment skips finished phases and resumes a training run from
 
 from __future__ import annotations
 
-import json
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from sar.train import Method, TrainConfig, train
+from sar.tasks import Metric, task_for_env
+from sar.train import Method, TrainConfig, train, write_json_atomically
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,17 @@ class TrainPhase:
     def describe(self) -> str:
         c = self.config
         return f"train {c.method.value} on {c.env_id}, {c.steps:,} samples"
+
+    def latest(self) -> str:
+        """The last metrics row as 'success 0.31' (reorientation) or 'return 412' (else), or ''."""
+        metrics = Path(self.run_dir) / "metrics.csv"
+        lines = metrics.read_text().strip().splitlines() if metrics.is_file() else []
+        if len(lines) < 2:
+            return ""
+        cells = lines[-1].split(",")
+        if task_for_env(self.config.env_id).metric is Metric.SUCCESS:
+            return f"success {float(cells[3]):.2f}"
+        return f"return {float(cells[2]):.0f}"
 
     def run(self) -> None:
         train(self.config, self.run_dir, resume=(Path(self.run_dir) / "config.yaml").exists())
@@ -130,6 +142,7 @@ def fit_synergies_from_play(
     from sar.runs import Run
     from sar.synergies import fit_reporting_warnings
 
+    start = time.monotonic()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     policy = Run.open(play_dir).policy("final", deterministic=True)
@@ -154,8 +167,9 @@ def fit_synergies_from_play(
         "vaf": float(basis.explained_vaf),
         "vaf_curve": [float(v) for v in basis.vaf],
         "warnings": messages,
+        "wall_clock_s": round(time.monotonic() - start, 1),
     }
-    (out_dir / "fit.json").write_text(json.dumps(summary, indent=1))
+    write_json_atomically(out_dir / "fit.json", summary, indent=1)
     return path
 
 

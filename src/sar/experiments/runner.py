@@ -35,8 +35,19 @@ class Outcome:
     blocked: list[Phase]
 
 
+def _die_with_parent() -> None:
+    """Linux: SIGTERM this worker when `sar run` dies, even by kill -9 (the worker then checkpoints)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _worker(phase: Phase, cores: list[int] | None, threads: int, log_path: str | None) -> None:
     """Entry point of a worker process (spawned: a fresh interpreter)."""
+    _die_with_parent()
     if log_path is not None:
         Path(log_path).parent.mkdir(parents=True, exist_ok=True)
         log = open(log_path, "a", buffering=1)  # lives as long as the process
@@ -152,8 +163,8 @@ def execute(
                     finished.add(key)
                     outcome.done.append(phase)
                     tqdm.write(f"done   {label(phase)}", file=sys.stderr)
-                elif proc.exitcode == 130 or stop["requested"]:
-                    pending.append(phase)
+                elif proc.exitcode == 130 or (stop["requested"] and proc.exitcode == -signal.SIGTERM):
+                    pending.append(phase)  # stopped on request: resumed by the next invocation
                 else:
                     failed_keys.add(key)
                     outcome.failed.append(phase)
@@ -161,8 +172,14 @@ def execute(
                     tqdm.write(f"FAILED {label(phase)} (exit {proc.exitcode}){where}", file=sys.stderr)
             progress = sum(p.steps if p.key in finished else p.steps_done() for p in phases)
             bar.update(max(progress - bar.n, 0))
+            latest = [
+                f"{label(p)} {p.latest()}"
+                for p, _, _ in running.values()
+                if getattr(p, "latest", None) and p.latest()
+            ]
             bar.set_postfix_str(
-                f"done {len(finished)}/{len(phases)} running {len(running)} failed {len(outcome.failed)}",
+                f"done {len(finished)}/{len(phases)} running {len(running)} failed {len(outcome.failed)}"
+                + (f" | {'; '.join(latest)}" if latest else ""),
                 refresh=False,
             )
     finally:

@@ -36,6 +36,17 @@ def _wall_clock_s(run_dir: Path) -> float | None:
     return json.loads(done.read_text()).get("wall_clock_s")
 
 
+def _samples(run_dir: Path, planned: int) -> int:
+    """Samples the run actually did (done.json), else what it was planned to do."""
+    done = run_dir / "done.json"
+    return int(json.loads(done.read_text())["num_timesteps"]) if done.is_file() else planned
+
+
+def _fit_clock_s(config: Any) -> float:
+    fit = Path(config.synergies).parent / "fit.json"
+    return float(json.loads(fit.read_text()).get("wall_clock_s", 0.0)) if fit.is_file() else 0.0
+
+
 def _play_dir(config: Any) -> Path | None:
     if config.method is Method.SAR:
         return Path(config.synergies).parent.parent / "play"
@@ -46,7 +57,8 @@ def _play_dir(config: Any) -> Path | None:
 
 def summarize(phases: Sequence[Phase]) -> list[dict[str, Any]]:
     """Rows for every evaluation that exists on disk; samples and wall-clock include the play run's for
-    SAR-RL and RL+Curr (paper: budgets are counted from the start of play)."""
+    SAR-RL and RL+Curr (paper: budgets are counted from the start of play), and SAR-RL's wall-clock the
+    synergy phase's."""
     runs = {p.key: p for p in phases if isinstance(p, TrainPhase)}
     rows = []
     evaluations = [
@@ -59,12 +71,14 @@ def summarize(phases: Sequence[Phase]) -> list[dict[str, Any]]:
     for phase, output in evaluations:
         run = runs[Path(phase.run_dir)]
         config = run.config
-        samples, clock = config.steps, _wall_clock_s(run.run_dir)
+        samples, clock = _samples(run.run_dir, config.steps), _wall_clock_s(run.run_dir)
         play = _play_dir(config)
         if play is not None and play in runs:
-            samples += runs[play].config.steps
+            samples += _samples(play, runs[play].config.steps)
             play_clock = _wall_clock_s(play)
             clock = None if clock is None or play_clock is None else clock + play_clock
+            if clock is not None and config.method is Method.SAR:
+                clock += _fit_clock_s(config)  # recording the play policy and fitting SAR
         result = EvalResult.load(output)
         rows.append(
             {
