@@ -21,7 +21,7 @@ def export(src: Path, dest: Path) -> list[Path]:
     copied = []
     for pattern in KEEP:
         for path in sorted(src.rglob(pattern)):
-            if "checkpoint" in path.parent.name or "final" in path.parent.parts[len(src.parts):]:
+            if "checkpoint" in path.parent.name or "final" in path.parent.parts[len(src.parts) :]:
                 continue
             target = dest / path.relative_to(src)
             target.parent.mkdir(parents=True, exist_ok=True)

@@ -176,5 +176,6 @@ def test_the_presets_table_in_the_docs_matches_the_code():
                 f"{a.n_envs} x {a.updates_per_step:g}",
                 str(b.activation_episodes),
                 str(b.eval_episodes),
+                f"{b.curve_episodes} every {b.curve_every:,}" if b.curve_every else "-",
             ]
             assert "| " + " | ".join(cells) + " |" in text, cells

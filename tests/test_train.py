@@ -197,3 +197,45 @@ def test_resume_drops_metrics_rows_written_after_the_checkpoint(tmp_path):
         "step,episodes,train/return,train/success_any,train/sps",
         "100,20,1,0,5",
     ]
+
+
+@pytest.mark.myosuite
+def test_evaluations_during_training_and_wall_clock_columns(tmp_path):
+    import csv
+
+    from sar.train import train
+
+    cfg = TrainConfig(
+        "myoHandReorient8-v0", 450, agent=TINY, eval_every=200, eval_episodes=2, log_every_episodes=2
+    )
+    run = train(cfg, tmp_path / "run")
+    with (run / "evals.csv").open() as f:
+        evals = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in evals] == [0, 200, 400, 450]  # ... and one at the end
+    assert all(r["eval/episodes"] == "2" and 0 <= float(r["eval/success_any"]) <= 1 for r in evals)
+    with (run / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    times = [float(r["time/train_s"]) for r in rows]
+    assert len(rows) >= 3 and times == sorted(times) and times[0] > 0
+    done = json.loads((run / "done.json").read_text())
+    assert done["eval_s"] > 0 and done["wall_clock_s"] > times[-1] - 1e-6
+
+
+def test_metrics_of_an_older_run_keep_their_header(tmp_path):
+    from sar.train import METRICS_COLUMNS, _append_csv
+
+    old = "step,episodes,train/return,train/success_any,train/sps\n100,20,1,0,5\n"
+    (tmp_path / "metrics.csv").write_text(old)
+    handle, writer = _append_csv(tmp_path / "metrics.csv", METRICS_COLUMNS)
+    writer.writerow(dict(zip(METRICS_COLUMNS, [200, 40, 2, 0, 5, 9.5], strict=True)))
+    handle.close()
+    assert (tmp_path / "metrics.csv").read_text() == old + "200,40,2,0,5\n"
+
+
+def test_bookkeeping_settings_may_change_on_resume_but_learning_settings_may_not():
+    cfg = TrainConfig("myoHandReorient8-v0", 1000, agent=TINY)
+    assert cfg.same_learning(TrainConfig("myoHandReorient8-v0", 1000, agent=TINY, eval_every=500))
+    assert cfg.same_learning(TrainConfig("myoHandReorient8-v0", 1000, agent=TINY, checkpoint_every=7))
+    assert not cfg.same_learning(TrainConfig("myoHandReorient8-v0", 2000, agent=TINY))
+    faster = AgentConfig(**{**TINY.to_dict(), "precision": "bf16"})
+    assert not cfg.same_learning(TrainConfig("myoHandReorient8-v0", 1000, agent=faster))

@@ -25,6 +25,13 @@ from sar.policies import Policy
 from sar.synergies import as_enum
 
 
+class Precision(StrEnum):
+    """Precision of the networks' matrix products (:mod:`sar.precision`)."""
+
+    FP32 = "fp32"
+    BF16 = "bf16"
+
+
 class Algo(StrEnum):
     """Algorithms selectable by name (same interface, same hyperparameters where they apply)."""
 
@@ -55,9 +62,15 @@ class AgentConfig:
     """Gradient updates per sample collected (1 = the paper's and the tutorial's setting)."""
     normalize_obs: bool = True
     clip_obs: float = 10.0
+    precision: Precision = Precision.FP32
+    """Precision of the networks' matrix products: fp32, or bf16 (float32 everywhere else; see
+    :mod:`sar.precision`)."""
+    device: str = "auto"
+    """torch device of the networks: 'auto' (a GPU when torch sees one, else the CPU), 'cpu', 'cuda', ..."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "algo", as_enum(Algo, self.algo, "algo"))
+        object.__setattr__(self, "precision", as_enum(Precision, self.precision, "precision"))
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         if self.n_envs < 1:
             raise ValueError(f"n_envs must be >= 1; got {self.n_envs}")
@@ -83,6 +96,7 @@ class AgentConfig:
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
         data["algo"] = self.algo.value
+        data["precision"] = self.precision.value
         data["net_arch"] = list(self.net_arch)
         return data
 
@@ -106,6 +120,19 @@ def _algo_class(algo: Algo) -> Any:
     from stable_baselines3 import SAC
 
     return SAC
+
+
+def _optimizer_kwargs(config: AgentConfig) -> dict[str, Any]:
+    """Adam's fused kernel (one pass over all parameters instead of a dozen per-tensor ops): same update,
+    fewer passes over memory; measured in benchmarks/throughput.py."""
+    return {"fused": True}
+
+
+def _set_precision(model: Any, config: AgentConfig) -> None:
+    if config.precision is Precision.BF16:
+        from sar.precision import use_bf16_matmuls  # imports torch: only when asked for
+
+        use_bf16_matmuls(model.policy)
 
 
 def make_vec_env(env_fns: Sequence[Callable[[], gym.Env]], config: AgentConfig) -> Any:
@@ -145,11 +172,12 @@ class Agent:
             gamma=config.gamma,
             train_freq=train_freq,
             gradient_steps=gradient_steps,
-            policy_kwargs={"net_arch": list(config.net_arch)},
+            policy_kwargs={"net_arch": list(config.net_arch), "optimizer_kwargs": _optimizer_kwargs(config)},
             seed=seed,
-            device="cpu",
+            device=config.device,
             verbose=0,
         )
+        _set_precision(model, config)
         return cls(model, config, venv)
 
     def policy(self, deterministic: bool = True) -> Policy:
@@ -189,7 +217,8 @@ class Agent:
         directory = Path(directory)
         if not (directory / "model.zip").is_file():
             raise ValueError(f"{directory}: no model.zip; not a saved agent")
-        model = _algo_class(config.algo).load(directory / "model.zip", env=venv, device="cpu")
+        model = _algo_class(config.algo).load(directory / "model.zip", env=venv, device=config.device)
+        _set_precision(model, config)
         if venv is None:
             return cls(model, config, FrozenNormalizer.load(directory / "obs_norm.npz"))
         load_normalizer(venv, directory / "obs_norm.npz")

@@ -243,6 +243,11 @@ def train(
     checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
     algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
+    precision: Annotated[
+        str, typer.Option(help="matrix products: fp32, or bf16 (faster on AMX CPUs, GPUs)")
+    ] = "fp32",
+    eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
+    eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,
 ) -> None:
     """Train one run (SAC with the paper's settings); Ctrl-C checkpoints first, --resume continues."""
     from sar.train import TrainConfig
@@ -259,11 +264,13 @@ def train(
             steps=steps,
             method=method,
             seed=seed,
-            agent=_agent_options(n_envs, updates_per_step, learning_starts, algo),
+            agent=_agent_options(n_envs, updates_per_step, learning_starts, algo, precision),
             synergies=str(synergies) if synergies else None,
             phi=phi,
             init_from=str(init_from) if init_from else None,
             checkpoint_every=checkpoint_every,
+            eval_every=eval_every,
+            eval_episodes=eval_episodes,
         )
     run_dir = run_training(cfg, out, resume=resume)
     _echo(f"finished {cfg.method.value} on {cfg.env_id}: {cfg.steps} samples in {run_dir}")
@@ -277,11 +284,17 @@ def _env_id(name: str) -> str:
     return TASKS[name].env_id if name in TASKS else check_env_id(name)
 
 
-def _agent_options(n_envs: int, updates_per_step: float, learning_starts: int, algo: str = "sac") -> Any:
+def _agent_options(
+    n_envs: int, updates_per_step: float, learning_starts: int, algo: str, precision: str
+) -> Any:
     from sar.agents import AgentConfig
 
     return AgentConfig(
-        algo=algo, n_envs=n_envs, updates_per_step=updates_per_step, learning_starts=learning_starts
+        algo=algo,
+        n_envs=n_envs,
+        updates_per_step=updates_per_step,
+        learning_starts=learning_starts,
+        precision=precision,
     )
 
 
@@ -301,6 +314,11 @@ def play(
     learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
     checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
     algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
+    precision: Annotated[
+        str, typer.Option(help="matrix products: fp32, or bf16 (faster on AMX CPUs, GPUs)")
+    ] = "fp32",
+    eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
+    eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,
 ) -> None:
     """Train a play policy, record its activations and fit SAR from them (resumes an unfinished run)."""
     from sar.experiments.phases import fit_synergies_from_play
@@ -311,8 +329,10 @@ def play(
         env_id=_env_id(env_id),
         steps=steps,
         seed=seed,
-        agent=_agent_options(n_envs, updates_per_step, learning_starts, algo),
+        agent=_agent_options(n_envs, updates_per_step, learning_starts, algo, precision),
         checkpoint_every=checkpoint_every,
+        eval_every=eval_every,
+        eval_episodes=eval_episodes,
     )
     run_training(cfg, out, resume=(out / "config.yaml").exists())
     path = fit_synergies_from_play(

@@ -34,7 +34,7 @@ import time
 from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -63,6 +63,10 @@ class Method(StrEnum):
     """The play run's policy, normaliser and replay buffer, trained on (RL+Curr)."""
 
 
+BOOKKEEPING = ("checkpoint_every", "eval_every", "eval_episodes", "log_every_episodes")
+"""TrainConfig fields that change what a run records, not what it learns."""
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything one run needs; written to ``config.yaml`` so that the file alone repeats the run."""
@@ -86,6 +90,12 @@ class TrainConfig:
     """Samples between checkpoints (the most a kill -9 can lose)."""
     keep_replay_buffer: bool = True
     """Save the replay buffer in checkpoints (and, for 'curr', start from the play run's)."""
+    eval_every: int = 0
+    """Samples between evaluations during training (deterministic policy, ``eval_episodes`` episodes, the
+    same episode set each time) into ``evals.csv`` and TensorBoard ``eval/``; 0: none."""
+    eval_episodes: int = 20
+    log_every_episodes: int = 20
+    """metrics.csv gets a row (means over the last 100 episodes) after every this many finished episodes."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", as_enum(Method, self.method, "method"))
@@ -93,11 +103,22 @@ class TrainConfig:
             object.__setattr__(self, "agent", AgentConfig(**self.agent))
         if self.steps < 1 or self.checkpoint_every < 1:
             raise ValueError("steps and checkpoint_every must be positive")
+        if self.eval_every < 0 or self.eval_episodes < 1 or self.log_every_episodes < 1:
+            raise ValueError(
+                "eval_every must be >= 0 (0: no evaluation during training); eval_episodes and "
+                "log_every_episodes >= 1"
+            )
         check_phi(self.phi)
         if self.method is Method.SAR and not self.synergies:
             raise ValueError("method 'sar' needs a synergy basis (synergies: path/to/synergies.npz)")
         if self.method is Method.CURR and not self.init_from:
             raise ValueError("method 'curr' needs init_from: the finished play run to continue")
+
+    def same_learning(self, other: TrainConfig) -> bool:
+        """Equal but for :data:`BOOKKEEPING` (how often the run logs, checkpoints and evaluates): a run may
+        be resumed with those changed, and its config.yaml then records the new values."""
+        keep = {k: getattr(other, k) for k in BOOKKEEPING}
+        return replace(self, **keep) == other
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -183,19 +204,103 @@ class _Stop:
             signal.signal(sig, handler)
 
 
-ROW_EVERY_EPISODES = 20
-"""metrics.csv gets a row (means over the last 100 episodes) after every 20 finished episodes."""
+METRICS_COLUMNS = ("step", "episodes", "train/return", "train/success_any", "train/sps", "time/train_s")
+EVAL_COLUMNS = (
+    "step",
+    "time/train_s",
+    "eval/success_any",
+    "eval/success_final",
+    "eval/return",
+    "eval/distance_m",
+    "eval/episodes",
+    "eval/unstable_episodes",
+)
 
 
 class _Clock:
-    """Wall-clock seconds of a run summed over its resumes (kept in the checkpoint's state.json)."""
+    """Wall-clock seconds of a run summed over its resumes (kept in the checkpoint's state.json), and the
+    part of them spent on evaluations during training (which ``time/train_s`` leaves out)."""
 
-    def __init__(self, before: float) -> None:
+    def __init__(self, before: float, eval_before: float = 0.0) -> None:
         self.before = before
         self.start = time.monotonic()
+        self.eval_s = eval_before
 
     def elapsed(self) -> float:
         return self.before + time.monotonic() - self.start
+
+    def training(self) -> float:
+        return self.elapsed() - self.eval_s
+
+
+def _append_csv(path: Path, columns: tuple[str, ...]) -> tuple[Any, csv.DictWriter]:
+    """Open ``path`` for appending rows; a file from an older version keeps its own header (and the rows
+    it lacks columns for are written without them)."""
+    new = not path.is_file() or path.stat().st_size == 0
+    header = list(columns)
+    if not new:
+        with path.open(newline="") as f:
+            header = next(csv.reader(f))
+    handle = open(path, "a", newline="")  # closed at training end
+    writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
+    if new:
+        writer.writeheader()
+    return handle, writer
+
+
+class _Evaluator:
+    """Evaluations during training: every ``eval_every`` samples, on a separate env wrapped like the
+    training envs, with the training normaliser frozen: the learning curves of the paper's figures."""
+
+    def __init__(self, run_dir: Path, config: TrainConfig, agent: Agent, clock: _Clock) -> None:
+        self.config, self.agent, self.clock = config, agent, clock
+        rows = _metrics_rows(run_dir / "evals.csv")
+        self.last = int(rows[-1]["step"]) if rows else -1
+        metric = task_for_env(config.env_id).metric
+        self.key = {Metric.SUCCESS: "eval/success_any", Metric.DISTANCE: "eval/distance_m"}.get(
+            metric, "eval/return"
+        )
+        self.latest: float | None = float(rows[-1][self.key]) if rows else None
+        self.file, self.writer = _append_csv(run_dir / "evals.csv", EVAL_COLUMNS)
+        self.env = None
+
+    def maybe(self, step: int, tb: Any, *, final: bool = False) -> None:
+        every = self.config.eval_every
+        due = self.last < 0 or step // every > self.last // every  # at 0 and on each multiple of `every`
+        if not (due or (final and step > self.last)):
+            return
+        from sar.evaluate import evaluate
+
+        if self.env is None:
+            self.env = _env_factory(self.config, _check_sar_basis(self.config), rank=10_000)()
+        start = time.monotonic()
+        result = evaluate(
+            self.agent.policy(deterministic=True),
+            self.env,
+            self.config.eval_episodes,
+            seed=10_000 + self.config.seed,
+        )
+        self.clock.eval_s += time.monotonic() - start
+        summary = result.summary()
+        self.writer.writerow({"step": step, "time/train_s": round(self.clock.training(), 2), **summary})
+        self.file.flush()
+        if tb is not None:
+            for key in ("eval/success_any", "eval/success_final", "eval/return", "eval/distance_m"):
+                tb.add_scalar(key, summary[key], step)
+        self.last = step
+        self.latest = float(summary[self.key])
+
+    def close(self) -> None:
+        self.file.close()
+        if self.env is not None:
+            self.env.close()
+
+
+def _clock_before(run_dir: Path) -> _Clock:
+    """A clock that goes on from the last checkpoint's seconds (all, and those spent evaluating)."""
+    state = run_dir / "checkpoint" / "state.json"
+    eval_s = float(json.loads(state.read_text()).get("eval_s", 0.0)) if state.is_file() else 0.0
+    return _Clock(_elapsed_before(run_dir), eval_s)
 
 
 def _elapsed_before(run_dir: Path) -> float:
@@ -207,12 +312,18 @@ def _elapsed_before(run_dir: Path) -> float:
     data = json.loads(state.read_text())
     if "elapsed_s" in data:
         return float(data["elapsed_s"])
-    metrics = run_dir / "metrics.csv"
-    rows = metrics.read_text().strip().splitlines() if metrics.is_file() else []
-    if len(rows) < 2:
+    rows = _metrics_rows(run_dir / "metrics.csv")
+    if not rows:
         return 0.0
-    step, _, _, _, sps = (float(x) for x in rows[-1].split(","))
+    step, sps = float(rows[-1]["step"]), float(rows[-1]["train/sps"])
     return min(step, data["num_timesteps"]) / sps if sps > 0 else 0.0
+
+
+def _metrics_rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
 
 
 def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clock: _Clock):
@@ -227,16 +338,16 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clo
             self.current = np.zeros(config.agent.n_envs)
             self.any_solved = np.zeros(config.agent.n_envs, dtype=bool)
             self.episodes = 0
-            self.next_row, self.rows_at = ROW_EVERY_EPISODES, 0
+            self.next_row, self.rows_at = config.log_every_episodes, 0
             self.last_ckpt = self.num_timesteps
-            self.t0, self.n0 = time.time(), self.num_timesteps
-            new = not (run_dir / "metrics.csv").exists()
-            self.csv_file = open(run_dir / "metrics.csv", "a", newline="")
-            self.writer = csv.writer(self.csv_file)
-            if new:
-                self.writer.writerow(["step", "episodes", "train/return", "train/success_any", "train/sps"])
-            # after kill -9, points past the checkpoint are dropped and written again
-            self.tb = tensorboard_writer(run_dir, purge_step=self.num_timesteps or None)
+            self.t0, self.n0 = clock.training(), self.num_timesteps
+            self.csv_file, self.writer = _append_csv(run_dir / "metrics.csv", METRICS_COLUMNS)
+            self.evals = _Evaluator(run_dir, config, agent, clock) if config.eval_every else None
+            # after kill -9, points past the checkpoint at N are dropped and written again (those at N were
+            # written before it)
+            self.tb = tensorboard_writer(
+                run_dir, purge_step=self.num_timesteps + 1 if self.num_timesteps else None
+            )
             self.bar = tqdm(
                 total=config.steps,
                 initial=self.num_timesteps,
@@ -264,31 +375,47 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clo
             return True
 
         def _write_row(self) -> None:
-            self.next_row = self.episodes + ROW_EVERY_EPISODES
+            self.next_row = self.episodes + config.log_every_episodes
             self.rows_at = self.episodes
-            sps = (self.num_timesteps - self.n0) / max(time.time() - self.t0, 1e-9)
-            row = [self.num_timesteps, self.episodes, np.mean(self.returns), np.mean(self.solved), sps]
+            sps = (self.num_timesteps - self.n0) / max(clock.training() - self.t0, 1e-9)
+            row = {
+                "step": self.num_timesteps,
+                "episodes": self.episodes,
+                "train/return": float(np.mean(self.returns)),
+                "train/success_any": float(np.mean(self.solved)),
+                "train/sps": sps,
+                "time/train_s": round(clock.training(), 2),
+            }
             self.writer.writerow(row)
             self.csv_file.flush()
             if self.tb is not None:
-                keys = ("train/return", "train/success_any", "train/sps")
-                for key, value in zip(keys, row[2:], strict=True):
-                    self.tb.add_scalar(key, value, self.num_timesteps)
-            shown = {"ret": f"{row[2]:.1f}"}
+                for key in ("train/return", "train/success_any", "train/sps"):
+                    self.tb.add_scalar(key, row[key], self.num_timesteps)
+            shown = {"ret": f"{row['train/return']:.1f}"}
             if task_for_env(config.env_id).metric is Metric.SUCCESS:  # legs' `solved` is not success
-                shown["success"] = f"{row[3]:.2f}"
+                shown["success"] = f"{row['train/success_any']:.2f}"
+            if self.evals is not None and self.evals.latest is not None:
+                shown["eval"] = f"{self.evals.latest:.2f}"
             self.bar.set_postfix(shown, refresh=False)
 
         def _on_rollout_start(self) -> None:
             # After the last rollout's transitions are stored and its gradient steps done: buffer, weights
             # and step counter agree.
+            if self.evals is not None:
+                self.evals.maybe(self.num_timesteps, self.tb)
             if self.num_timesteps - self.last_ckpt >= config.checkpoint_every:
-                save_checkpoint(run_dir, agent, config, clock.elapsed())
+                save_checkpoint(run_dir, agent, config, clock)
                 self.last_ckpt = self.num_timesteps
 
         def _on_training_end(self) -> None:
             if self.episodes > self.rows_at:  # the episodes since the last row: one final row
                 self._write_row()
+            if self.evals is not None:
+                # a stop before the end should be quick (the resumed run evaluates later); at the end, not
+                # evaluating now would lose the final point, since a resume then has nothing left to train
+                if not stop.requested or self.num_timesteps >= config.steps:
+                    self.evals.maybe(self.num_timesteps, self.tb, final=True)
+                self.evals.close()
             self.bar.close()
             self.csv_file.close()
             if self.tb is not None:
@@ -338,6 +465,7 @@ def _rng_state(agent: Agent) -> dict[str, Any]:
     spaces = [agent.model.action_space, *[env.action_space for env in venv.unwrapped.envs]]
     return {
         "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
         "numpy": np.random.get_state(),  # noqa: NPY002 (SB3 and gymnasium may draw from it)
         "python": random.getstate(),
         "action_spaces": [space.np_random.bit_generator.state for space in spaces],
@@ -353,6 +481,8 @@ def _restore_rng_state(agent: Agent, path: Path) -> None:
     with path.open("rb") as f:
         state = pickle.load(f)  # our own file, written by _rng_state
     torch.set_rng_state(state["torch"])
+    if state.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
     np.random.set_state(state["numpy"])  # noqa: NPY002
     random.setstate(state["python"])
     venv = agent.model.get_env()
@@ -361,7 +491,7 @@ def _restore_rng_state(agent: Agent, path: Path) -> None:
         space.np_random.bit_generator.state = saved
 
 
-def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig, elapsed_s: float = 0.0) -> None:
+def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig, clock: _Clock | None = None) -> None:
     """Write the checkpoint atomically: into checkpoint.tmp, then swap it in."""
     tmp, final, old = run_dir / "checkpoint.tmp", run_dir / "checkpoint", run_dir / "checkpoint.old"
     for stale in (tmp, old):
@@ -371,13 +501,34 @@ def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig, elapsed_s:
     with (tmp / "rng.pkl").open("wb") as f:
         pickle.dump(_rng_state(agent), f)
     # state.json last: a checkpoint directory holding it is complete.
-    state = {"num_timesteps": int(agent.model.num_timesteps), "elapsed_s": round(elapsed_s, 1)}
+    state = {
+        "num_timesteps": int(agent.model.num_timesteps),
+        "elapsed_s": round(clock.elapsed(), 1) if clock else 0.0,
+        "eval_s": round(clock.eval_s, 3) if clock else 0.0,
+    }
     (tmp / "state.json").write_text(json.dumps(state))
     if final.exists():
         final.rename(old)
     tmp.rename(final)
     if old.exists():
         shutil.rmtree(old)
+
+
+def _save_final(run_dir: Path, agent: Agent, config: TrainConfig) -> None:
+    """``final/``: the model and normaliser, and the replay buffer hard-linked from the checkpoint just
+    written at the same step (pickling a 300k-transition buffer again costs seconds and 0.5 GB of disk)."""
+    final = run_dir / "final"
+    agent.save(final, replay_buffer=False)
+    # Safe because checkpoints are never written in place (save_checkpoint builds checkpoint.tmp and renames
+    # it): the linked file is not changed after this.
+    if not config.keep_replay_buffer:
+        return
+    source, target = run_dir / "checkpoint" / "replay_buffer.pkl", final / "replay_buffer.pkl"
+    target.unlink(missing_ok=True)
+    try:
+        os.link(source, target)
+    except OSError:  # a file system without hard links
+        shutil.copy2(source, target)
 
 
 def recover_checkpoint(run_dir: Path) -> None:
@@ -406,7 +557,7 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
     """
     run_dir = Path(run_dir)
     saved = run_dir / "config.yaml"
-    if saved.exists() and TrainConfig.load(saved) != config:
+    if saved.exists() and not TrainConfig.load(saved).same_learning(config):
         raise ValueError(f"{saved} differs from the given config; resume with that file (--config {saved})")
     if (run_dir / "done.json").is_file():
         return run_dir
@@ -433,6 +584,15 @@ def _exclusive(run_dir: Path) -> Iterator[None]:
         yield
 
 
+def _discard_records(run_dir: Path) -> None:
+    """A start from scratch in a directory whose earlier attempt died before its first checkpoint: that
+    attempt's rows and TensorBoard events describe a policy that no longer exists."""
+    for table in ("metrics.csv", "evals.csv"):
+        (run_dir / table).unlink(missing_ok=True)
+    if (run_dir / "tb").is_dir():
+        shutil.rmtree(run_dir / "tb")
+
+
 def _drop_metrics_after(metrics: Path, step: int) -> None:
     """Rows written after the checkpoint a resume starts from (the run repeats those samples)."""
     if not metrics.is_file():
@@ -453,12 +613,16 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
     venv.seed(config.seed)
     ckpt = run_dir / "checkpoint"
     recover_checkpoint(run_dir)
-    if resume and checkpoint_step(run_dir) is not None:
+    resuming = resume and checkpoint_step(run_dir) is not None
+    if not resuming:
+        _discard_records(run_dir)
+    if resuming:
         agent = Agent.load(ckpt, cfg, venv, replay_buffer=config.keep_replay_buffer)
         _restore_rng_state(agent, ckpt / "rng.pkl")
         step = int(agent.model.num_timesteps)
         venv.seed(config.seed + step)  # loading reseeded the envs with the run's seed: don't replay episodes
-        _drop_metrics_after(run_dir / "metrics.csv", step)
+        for table in ("metrics.csv", "evals.csv"):
+            _drop_metrics_after(run_dir / table, step)
     elif config.method is Method.CURR:
         source = Path(config.init_from) / "final"  # type: ignore[arg-type]
         agent = Agent.load(source, cfg, venv, replay_buffer=config.keep_replay_buffer)
@@ -469,7 +633,7 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
     else:
         agent = Agent.create(cfg, venv, seed=config.seed)
     _log_losses_to_tensorboard(agent, run_dir)
-    clock = _Clock(_elapsed_before(run_dir) if resume else 0.0)
+    clock = _clock_before(run_dir) if resume else _Clock(0.0)
     remaining = config.steps - int(agent.model.num_timesteps)
     with _Stop() as stop:
         if remaining > 0:
@@ -479,11 +643,15 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
                 reset_num_timesteps=False,
                 log_interval=50,
             )
-        save_checkpoint(run_dir, agent, config, clock.elapsed())
+        save_checkpoint(run_dir, agent, config, clock)
         if stop.requested:
             raise RunInterrupted(f"stopped at step {agent.model.num_timesteps}; resume with --resume")
-    agent.save(run_dir / "final", replay_buffer=config.keep_replay_buffer)
-    done = {"num_timesteps": int(agent.model.num_timesteps), "wall_clock_s": round(clock.elapsed(), 1)}
+    _save_final(run_dir, agent, config)
+    done = {
+        "num_timesteps": int(agent.model.num_timesteps),
+        "wall_clock_s": round(clock.elapsed(), 1),
+        "eval_s": round(clock.eval_s, 3),
+    }
     write_json_atomically(run_dir / "done.json", done)
     venv.close()
     return run_dir

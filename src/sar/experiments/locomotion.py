@@ -25,6 +25,8 @@ LOCOMOTION = Recipe(
             train=250_000,
             transfer=250_000,
             agent=QUICK_AGENT,
+            curve_every=25_000,
+            curve_episodes=10,  # episodes of up to 1000 steps: 10 cost ~10k env steps per evaluation
             activation_episodes=100,
             eval_episodes=50,
             why=(
@@ -41,6 +43,8 @@ LOCOMOTION = Recipe(
             activation_episodes=1000,
             eval_episodes=100,
             checkpoint_every=50_000,
+            curve_every=50_000,
+            curve_episodes=10,
             why="the paper's budgets (play 1.5M, train 1.5M, transfer 2.5M per terrain)",
         ),
     },

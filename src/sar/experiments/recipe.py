@@ -39,6 +39,10 @@ class Budget:
     keep_percentile: float | None = 80.0
     """Keep recorded episodes at or above this return percentile (the tutorial's 80)."""
     checkpoint_every: int = 25_000
+    curve_every: int = 0
+    """Samples between evaluations during training (learning curves in ``evals.csv``); 0: none."""
+    curve_episodes: int = 50
+    """Episodes per evaluation during training."""
     why: str = ""
     """How the budget was chosen (measurements behind a ``quick`` preset)."""
 
@@ -108,6 +112,8 @@ def _train(
         seed=seed,
         agent=budget.agent,
         checkpoint_every=budget.checkpoint_every,
+        eval_every=budget.curve_every,
+        eval_episodes=budget.curve_episodes,
         **kwargs,  # type: ignore[arg-type]
     )
 

@@ -23,6 +23,7 @@ REORIENT = Recipe(
             play=250_000,
             train=300_000,
             agent=QUICK_AGENT,
+            curve_every=25_000,
             activation_episodes=1000,
             eval_episodes=500,
             why=(
@@ -42,6 +43,7 @@ REORIENT = Recipe(
             activation_episodes=1000,
             eval_episodes=1000,
             checkpoint_every=50_000,
+            curve_every=50_000,
             why="the paper's budgets (play 1M, train 2M) and its one env at one update per sample",
         ),
     },

@@ -1,0 +1,203 @@
+"""Time to a result: wall-clock until the evaluated success on myoHandReorient8-v0 reaches a target, for
+the reference configuration and for our default, trained side by side (one pinned core each).
+
+    python benchmarks/time_to_result.py --out runs/time-to-result [--hours 2] [--target 0.5]
+
+- reference: the MyoSuite SAR tutorial's SAC settings (one env, one update per sample, float32) in our
+  training loop (which updates after every step rather than after every episode: the same number of
+  updates, spread evenly);
+- ours: the agent of the `quick` presets (``sar.experiments.recipe.QUICK_AGENT``).
+
+"Reached" means two evaluations in a row at or above the target (one 100-episode evaluation has a standard
+error of ~0.05 near 0.5), and the time is the first of the two. Evaluations are spaced about equally in
+wall-clock: every 10k samples for the reference and every 50k for ours (about 5x the samples per second).
+
+Both are ordinary `sar train` runs with evaluations during training (``--eval-every``; the same 100
+episodes each time), so they checkpoint, and running the same command again after an interruption resumes
+them and goes on until each has trained ``--hours`` of wall-clock (``time/train_s``, evaluations excluded).
+Then it writes ``OUT/time_to_result.json`` and ``OUT/time_to_result.png`` (success against wall-clock and
+against samples) and prints the JSON (last line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from itertools import pairwise
+from pathlib import Path
+from typing import Any
+
+ENV = "myoHandReorient8-v0"
+EVAL_EPISODES = 100
+
+
+def configs() -> dict[str, dict[str, Any]]:
+    from sar.experiments.recipe import QUICK_AGENT
+
+    quick = QUICK_AGENT
+    return {
+        "reference": {
+            "n_envs": 1,
+            "updates_per_step": 1.0,
+            "precision": "fp32",
+            "eval_every": 10_000,
+            "steps": 400_000,
+        },
+        "ours": {
+            "n_envs": quick.n_envs,
+            "updates_per_step": quick.updates_per_step,
+            "precision": quick.precision.value,
+            "eval_every": 50_000,
+            "steps": 3_000_000,
+        },
+    }
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def trained_s(run: Path) -> float:
+    """Wall-clock trained so far (evaluations excluded), from the last checkpoint or the finished run."""
+    for name in ("done.json", "checkpoint/state.json"):
+        path = run / name
+        if path.is_file():
+            data = json.loads(path.read_text())
+            return float(data.get("wall_clock_s", data.get("elapsed_s", 0.0))) - float(data.get("eval_s", 0))
+    return 0.0
+
+
+def start(name: str, cfg: dict[str, Any], run: Path, core: int, seed: int) -> subprocess.Popen:
+    command = [
+        sys.executable, "-m", "sar.cli", "train", ENV, "--out", str(run), "--seed", str(seed),
+        "--steps", str(cfg["steps"]), "--n-envs", str(cfg["n_envs"]),
+        "--updates-per-step", str(cfg["updates_per_step"]), "--precision", cfg["precision"],
+        "--eval-every", str(cfg["eval_every"]), "--eval-episodes", str(EVAL_EPISODES),
+        "--checkpoint-every", "25000",
+    ]  # fmt: skip
+    if (run / "config.yaml").is_file():
+        command.append("--resume")
+    run.mkdir(parents=True, exist_ok=True)
+    log = open(run.parent / f"{name}.log", "a")  # the child holds it
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    cores = sorted(os.sched_getaffinity(0))
+    return subprocess.Popen(
+        command, stdout=log, stderr=log, env=env,
+        preexec_fn=lambda: os.sched_setaffinity(0, [cores[core % len(cores)]]),
+    )  # fmt: skip
+
+
+def first_reaching(evals: list[dict[str, str]], target: float) -> dict[str, float] | None:
+    """The first of two evaluations in a row at or above ``target``."""
+    for r, following in pairwise(evals):
+        if min(float(r["eval/success_any"]), float(following["eval/success_any"])) >= target:
+            return {"time_s": float(r["time/train_s"]), "samples": int(r["step"])}
+    return None
+
+
+def success_at(evals: list[dict[str, str]], seconds: float) -> float | None:
+    """The last evaluated success at or before ``seconds`` of training."""
+    before = [r for r in evals if float(r["time/train_s"]) <= seconds]
+    return float(before[-1]["eval/success_any"]) if before else None
+
+
+def plot(curves: dict[str, list[dict[str, str]]], target: float, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    colours = {"reference": "0.4", "ours": "tab:blue"}
+    for name, evals in curves.items():
+        t = [float(r["time/train_s"]) / 60 for r in evals]
+        n = [int(r["step"]) / 1e3 for r in evals]
+        s = [float(r["eval/success_any"]) for r in evals]
+        axes[0].plot(t, s, marker=".", color=colours[name], label=name)
+        axes[1].plot(n, s, marker=".", color=colours[name], label=name)
+    for ax, xlabel in zip(
+        axes, ("training wall-clock (minutes, one core each)", "samples (thousands)"), strict=True
+    ):
+        ax.axhline(target, color="0.7", ls="--", lw=1)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(f"evaluated success on {ENV} ({EVAL_EPISODES} episodes)")
+        ax.set_ylim(0, 1)
+        ax.legend()
+    axes[1].set_xscale("log")
+    fig.suptitle("Time to a result: reference configuration vs our default (1 seed)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    fig.savefig(path.with_suffix(".svg"))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--hours", type=float, default=2.0, help="training wall-clock per configuration")
+    parser.add_argument("--target", type=float, default=0.5)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    budget = args.hours * 3600
+    cfgs = configs()
+    runs = {name: args.out / name for name in cfgs}
+    procs = {
+        name: start(name, cfg, runs[name], core, args.seed)
+        for core, (name, cfg) in enumerate(cfgs.items())
+        if trained_s(runs[name]) < budget and not (runs[name] / "done.json").is_file()
+    }
+    stop = {"now": False}
+    signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    failed = []
+    while procs:
+        time.sleep(5)
+        for name, proc in list(procs.items()):
+            metrics = rows(runs[name] / "metrics.csv")  # a row every 20 episodes: a fine-grained clock
+            spent = float(metrics[-1].get("time/train_s") or 0.0) if metrics else 0.0
+            if proc.poll() is not None:
+                if proc.returncode != 0:
+                    failed.append(name)
+                del procs[name]
+            elif stop["now"] or spent >= budget:
+                proc.send_signal(signal.SIGTERM)  # evaluates nothing more, checkpoints, exits
+                proc.wait()
+                del procs[name]
+        if stop["now"]:
+            sys.exit("stopped; run the same command again to resume")
+    if failed:
+        sys.exit(f"{', '.join(failed)} failed; see {args.out}/<name>.log")
+    curves = {name: rows(run / "evals.csv") for name, run in runs.items()}
+    if not all(curves.values()):
+        sys.exit("a run has no evaluations yet; run the same command again")
+    horizon = min(float(c[-1]["time/train_s"]) for c in curves.values())
+    result = {
+        "env": ENV,
+        "target": args.target,
+        "hours": args.hours,
+        "configs": cfgs,
+        "reached": {name: first_reaching(c, args.target) for name, c in curves.items()},
+        "success_at_equal_wall_clock": {
+            "seconds": horizon,
+            **{name: success_at(c, horizon) for name, c in curves.items()},
+        },
+        "final": {
+            name: {k: c[-1][k] for k in ("step", "time/train_s", "eval/success_any")} if c else None
+            for name, c in curves.items()
+        },
+    }
+    (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
+    plot(curves, args.target, args.out / "time_to_result.png")
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
