@@ -23,6 +23,7 @@ REORIENT = Recipe(
             play=250_000,
             train=300_000,
             agent=QUICK_AGENT,
+            curve_every=25_000,
             activation_episodes=1000,
             eval_episodes=500,
             why=(
@@ -30,9 +31,9 @@ REORIENT = Recipe(
                 "per sample gives 29 samples/s, 4 envs at 0.25 updates per sample 115 samples/s, and "
                 "REFERENCE.md found both learn about equally per wall-clock on this task, so 4 x 0.25 buys "
                 "4x the samples. Sized so that the whole experiment (play 250k + SAR-RL 300k + RL+Curr 300k "
-                "+ RL-E2E 550k = 1.4M samples) ends in about 2.5 h with --jobs 3; each method's own "
-                "samples take about 1.3 h of one core. 500 test episodes per env, as the MyoSuite "
-                "tutorial (the paper: 1000)"
+                "+ RL-E2E 550k = 1.4M samples) ends in about 2 h with --jobs 2 (measured: 2 h 05 min); "
+                "each method's own samples take about 1.3 h of one core. 500 test episodes per env, as "
+                "the MyoSuite tutorial (the paper: 1000)"
             ),
         ),
         "paper": Budget(
@@ -42,6 +43,7 @@ REORIENT = Recipe(
             activation_episodes=1000,
             eval_episodes=1000,
             checkpoint_every=50_000,
+            curve_every=50_000,
             why="the paper's budgets (play 1M, train 2M) and its one env at one update per sample",
         ),
     },
