@@ -217,17 +217,15 @@ def reference_run(basis_path: str, updates: int) -> dict[str, float]:
     return {"sps": (n1 - n0) / (t1 - t0), "update_ms": update_ms, "threads": torch.get_num_threads()}
 
 
-def ours_run(basis_path: str, updates: int, agent: dict[str, Any], seed: int = 0) -> dict[str, float]:
-    """Our training loop (:func:`sar.train.train`) on the same task, in a fresh run directory."""
-    quiet()
-    import torch
-
+def run_config(basis_path: str, updates: int, agent: dict[str, Any], seed: int) -> Any:
+    """A SAR-RL run of our loop that does ``updates`` gradient updates after learning starts, logging a
+    metrics row every 5 episodes (the sps window) and checkpointing only at its end."""
     from sar.agents import AgentConfig
-    from sar.train import TrainConfig, train
+    from sar.train import TrainConfig
 
     cfg = AgentConfig(**agent)
     samples = LEARNING_STARTS + math.ceil(updates / cfg.updates_per_step)
-    config = TrainConfig(
+    return TrainConfig(
         env_id=ENV,
         steps=samples,
         method="sar",
@@ -238,8 +236,17 @@ def ours_run(basis_path: str, updates: int, agent: dict[str, Any], seed: int = 0
         checkpoint_every=10 * samples,
         log_every_episodes=5,
     )
+
+
+def ours_run(basis_path: str, updates: int, agent: dict[str, Any], seed: int = 0) -> dict[str, float]:
+    """Our training loop (:func:`sar.train.train`) on the same task, in a fresh run directory."""
+    quiet()
+    import torch
+
+    from sar.train import train
+
     with tempfile.TemporaryDirectory() as tmp:
-        run_dir = train(config, Path(tmp) / "run")
+        run_dir = train(run_config(basis_path, updates, agent, seed), Path(tmp) / "run")
         sps = sps_after_start(read_rows(run_dir), LEARNING_STARTS)
     return {
         "sps": sps,
@@ -265,29 +272,12 @@ def update_ms_ours(basis_path: str, agent: dict[str, Any], reps: int = 100) -> f
 def parallel_runs(basis_path: str, updates: int, agent: dict[str, Any]) -> dict[str, Any]:
     """Two independent runs at once through `sar run`'s executor (one worker per core, pinned)."""
     quiet()
-    from sar.agents import AgentConfig
     from sar.experiments.phases import TrainPhase
     from sar.experiments.runner import execute
-    from sar.train import TrainConfig
 
-    cfg = AgentConfig(**agent)
-    samples = LEARNING_STARTS + math.ceil(updates / cfg.updates_per_step)
     with tempfile.TemporaryDirectory() as tmp:
         phases = [
-            TrainPhase(
-                TrainConfig(
-                    env_id=ENV,
-                    steps=samples,
-                    method="sar",
-                    seed=seed,
-                    agent=cfg,
-                    synergies=basis_path,
-                    phi=PHI,
-                    checkpoint_every=10 * samples,
-                    log_every_episodes=5,
-                ),
-                Path(tmp) / f"seed{seed}",
-            )
+            TrainPhase(run_config(basis_path, updates, agent, seed), Path(tmp) / f"seed{seed}")
             for seed in (0, 1)
         ]
         outcome = execute(phases, jobs=2, root=Path(tmp), poll_s=0.5)
@@ -343,6 +333,8 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=1000, help="gradient updates measured per config")
     parser.add_argument("--out", type=Path, help="also write the JSON here")
     args = parser.parse_args()
+    if args.updates < 500:
+        parser.error("--updates must be at least 500 (steps/s are measured between metrics rows)")
     quiet()
     from sar.experiments.reorient import REORIENT
 
