@@ -139,10 +139,9 @@ def sps_after_start(rows: list[dict[str, str]], start: int) -> float:
 
 
 def read_rows(run_dir: Path) -> list[dict[str, str]]:
-    import csv
+    from sar.train import read_table
 
-    with (run_dir / "metrics.csv").open(newline="") as f:
-        return list(csv.DictReader(f))
+    return read_table(run_dir / "metrics.csv")
 
 
 # ---------------------------------------------------------------------------------------------- measurements

@@ -22,7 +22,6 @@ against samples) and prints the JSON (last line).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import signal
@@ -57,13 +56,6 @@ def configs() -> dict[str, dict[str, Any]]:
             "steps": 3_000_000,
         },
     }
-
-
-def rows(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
 
 
 def trained_s(run: Path) -> float:
@@ -140,6 +132,8 @@ def plot(curves: dict[str, list[dict[str, str]]], target: float, path: Path) -> 
 
 
 def main() -> None:
+    from sar.train import read_table
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--hours", type=float, default=2.0, help="training wall-clock per configuration")
@@ -161,7 +155,7 @@ def main() -> None:
     while procs:
         time.sleep(5)
         for name, proc in list(procs.items()):
-            metrics = rows(runs[name] / "metrics.csv")  # a row every 20 episodes: a fine-grained clock
+            metrics = read_table(runs[name] / "metrics.csv")  # a row every 20 episodes: a fine-grained clock
             spent = float(metrics[-1].get("time/train_s") or 0.0) if metrics else 0.0
             if proc.poll() is not None:
                 if proc.returncode != 0:
@@ -175,7 +169,7 @@ def main() -> None:
             sys.exit("stopped; run the same command again to resume")
     if failed:
         sys.exit(f"{', '.join(failed)} failed; see {args.out}/<name>.log")
-    curves = {name: rows(run / "evals.csv") for name, run in runs.items()}
+    curves = {name: read_table(run / "evals.csv") for name, run in runs.items()}
     if not all(curves.values()):
         sys.exit("a run has no evaluations yet; run the same command again")
     horizon = min(float(c[-1]["time/train_s"]) for c in curves.values())

@@ -254,7 +254,7 @@ class _Evaluator:
 
     def __init__(self, run_dir: Path, config: TrainConfig, agent: Agent, clock: _Clock) -> None:
         self.config, self.agent, self.clock = config, agent, clock
-        rows = _metrics_rows(run_dir / "evals.csv")
+        rows = read_table(run_dir / "evals.csv")
         self.last = int(rows[-1]["step"]) if rows else -1
         metric = task_for_env(config.env_id).metric
         self.key = {Metric.SUCCESS: "eval/success_any", Metric.DISTANCE: "eval/distance_m"}.get(
@@ -312,14 +312,15 @@ def _elapsed_before(run_dir: Path) -> float:
     data = json.loads(state.read_text())
     if "elapsed_s" in data:
         return float(data["elapsed_s"])
-    rows = _metrics_rows(run_dir / "metrics.csv")
+    rows = read_table(run_dir / "metrics.csv")
     if not rows:
         return 0.0
     step, sps = float(rows[-1]["step"]), float(rows[-1]["train/sps"])
     return min(step, data["num_timesteps"]) / sps if sps > 0 else 0.0
 
 
-def _metrics_rows(path: Path) -> list[dict[str, str]]:
+def read_table(path: Path) -> list[dict[str, str]]:
+    """The rows of a run's metrics.csv or evals.csv as dicts ([] when the file does not exist yet)."""
     if not path.is_file():
         return []
     with path.open(newline="") as f:
