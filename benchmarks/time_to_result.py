@@ -52,7 +52,7 @@ def configs() -> dict[str, dict[str, Any]]:
             "n_envs": quick.n_envs,
             "updates_per_step": quick.updates_per_step,
             "precision": quick.precision.value,
-            "eval_every": 50_000,
+            "eval_every": 25_000,
             "steps": 3_000_000,
         },
     }
@@ -136,17 +136,26 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--hours", type=float, default=2.0, help="training wall-clock per configuration")
+    parser.add_argument(
+        "--hours", type=float, default=2.0, help="the reference's training wall-clock at most"
+    )
+    parser.add_argument("--ours-hours", type=float, default=0.75, help="our default's training wall-clock")
     parser.add_argument("--target", type=float, default=0.5)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    budget = args.hours * 3600
     cfgs = configs()
+    budget = {"reference": args.hours * 3600, "ours": args.ours_hours * 3600}
     runs = {name: args.out / name for name in cfgs}
+
+    def finished(name: str) -> bool:
+        evals = read_table(runs[name] / "evals.csv")
+        reached = name == "reference" and first_reaching(evals, args.target) is not None
+        return reached or trained_s(runs[name]) >= budget[name] or (runs[name] / "done.json").is_file()
+
     procs = {
         name: start(name, cfg, runs[name], core, args.seed)
         for core, (name, cfg) in enumerate(cfgs.items())
-        if trained_s(runs[name]) < budget and not (runs[name] / "done.json").is_file()
+        if not finished(name)
     }
     stop = {"now": False}
     signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
@@ -161,7 +170,11 @@ def main() -> None:
                 if proc.returncode != 0:
                     failed.append(name)
                 del procs[name]
-            elif stop["now"] or spent >= budget:
+            elif (
+                stop["now"]
+                or spent >= budget[name]
+                or (name == "reference" and first_reaching(read_table(runs[name] / "evals.csv"), args.target))
+            ):
                 proc.send_signal(signal.SIGTERM)  # evaluates nothing more, checkpoints, exits
                 proc.wait()
                 del procs[name]
@@ -176,7 +189,7 @@ def main() -> None:
     result = {
         "env": ENV,
         "target": args.target,
-        "hours": args.hours,
+        "hours": {"reference_at_most": args.hours, "ours": args.ours_hours},
         "configs": cfgs,
         "reached": {name: first_reaching(c, args.target) for name, c in curves.items()},
         "success_at_equal_wall_clock": {

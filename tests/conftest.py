@@ -82,3 +82,58 @@ def mixed_sources(k: int = 6, muscles: int = 39, frames: int = 4000, seed: int =
 @pytest.fixture(scope="session")
 def synthetic():
     return mixed_sources()
+
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+"""Debian's chromium as root on a machine with no network (../.library/env: without the background-networking
+flags it keeps trying to reach Google's hosts)."""
+
+
+def open_in_browser(page_path):
+    """Load a local HTML file in headless chromium; return its console errors, images and videos.
+
+    Skips when chromium or Playwright is absent, unless SAR_REQUIRE_BROWSER=1 (set by .ci/run), which fails.
+    """
+    import os
+    from pathlib import Path
+
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        sync_playwright = None
+    if sync_playwright is None or not Path(CHROMIUM).is_file():
+        message = "needs Debian's chromium (apt-get install chromium) and playwright (pip install playwright)"
+        if os.environ.get("SAR_REQUIRE_BROWSER") == "1":
+            pytest.fail(message)
+        pytest.skip(message)
+    errors: list[str] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page()
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("requestfailed", lambda r: errors.append(f"failed to load {r.url}"))
+        page.goto(Path(page_path).resolve().as_uri(), wait_until="load")
+        images = page.eval_on_selector_all(
+            "img",
+            "els => els.map(e => ({src: e.getAttribute('src'), w: e.naturalWidth, h: e.naturalHeight}))",
+        )
+        videos = page.eval_on_selector_all(
+            "video",
+            """els => Promise.all(els.map(v => new Promise(done => {
+                const src = v.querySelector('source')?.getAttribute('src') || v.src;
+                const report = () => done({src, ready: v.readyState, error: v.error && v.error.code,
+                                           duration: v.duration});
+                if (v.readyState >= 1 || v.error) return report();
+                v.addEventListener('loadedmetadata', report); v.addEventListener('error', report, true);
+                v.querySelector('source')?.addEventListener('error', report);
+                v.load(); setTimeout(report, 10000);
+            })))""",
+        )
+        title = page.title()
+        browser.close()
+    return {"errors": errors, "images": images, "videos": videos, "title": title}

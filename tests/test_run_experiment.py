@@ -75,6 +75,25 @@ def test_rerun_skips_everything(smoke_run):
     assert "0 phases done now, 8 already done" in again.stdout
 
 
+def test_report_on_the_smoke_run_opens_in_a_browser(smoke_run, tmp_path):
+    from conftest import open_in_browser
+
+    root, _ = smoke_run
+    recorded = json.loads((root / "experiment.json").read_text())
+    assert recorded["command"].startswith("sar run reorient --preset smoke")
+    done = _sar("report", str(root.parent.parent), "-o", str(tmp_path / "report"), timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    html = (tmp_path / "report" / "index.html").read_text()
+    assert "reorient / smoke" in html and recorded["command"] in html
+    for name in ("zero-shot", "vaf", "aggregate"):
+        assert (tmp_path / "report" / "e0" / f"{name}.png").is_file()
+    # too few episodes for a metrics row: the curves are listed as missing, with the reason
+    has_curves = (tmp_path / "report" / "e0" / "curves-myoHandReorient100-v0.png").is_file()
+    assert has_curves or "no run logged 2+ rows of metrics yet" in html
+    seen = open_in_browser(tmp_path / "report" / "index.html")
+    assert seen["errors"] == [] and seen["images"] and all(i["w"] > 0 for i in seen["images"])
+
+
 def test_eval_command_on_a_sar_run(smoke_run):
     root, _ = smoke_run
     run = root / "seed0" / "sar"

@@ -422,6 +422,7 @@ def run(
         _echo(f"  [{state:6s}] {phase.key.relative_to(root)}: {phase.describe()}")
     if dry_run:
         return
+    _record_experiment(root, recipe.name, preset, methods, seed_list)
     outcome = execute(phases, jobs, root=root)
     rows = summarize(phases)
     path = write_csv(rows, root / "summary.csv")
@@ -433,6 +434,43 @@ def run(
     )
     if outcome.failed or outcome.blocked:
         raise SystemExit(1)
+
+
+def _record_experiment(root: Path, recipe: str, preset: str, methods: str, seeds: list[int]) -> None:
+    """experiment.json: the command line behind the folder, for `sar report` (one entry per invocation)."""
+    import json
+    import shlex
+    from datetime import UTC, datetime
+
+    from sar.report.collect import EXPERIMENT_FILE
+    from sar.train import write_json_atomically
+
+    path = root / EXPERIMENT_FILE
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    command = shlex.join(["sar", *sys.argv[1:]])
+    root.mkdir(parents=True, exist_ok=True)
+    invocation = {"command": command, "at": datetime.now(UTC).isoformat()}
+    write_json_atomically(path, {
+        "recipe": recipe, "preset": preset, "methods": methods, "seeds": seeds, "command": command,
+        "invocations": [*old.get("invocations", []), invocation],
+    }, indent=1)  # fmt: skip
+
+
+@app.command()
+def report(
+    results: Annotated[Path, typer.Argument(help="results folder: the --out of `sar run`, or one below it")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="folder for index.html and its figures")] = Path(
+        "report"
+    ),
+) -> None:
+    """Write a static HTML report (index.html, opens from disk) of every experiment under RESULTS: tables,
+    figures (PNG and SVG), rliable statistics, each run's config, the commands, and what is missing."""
+    import shlex
+
+    from sar.report.page import build_report
+
+    page = build_report(results, out, command=shlex.join(["sar", *sys.argv[1:]]))
+    _echo(f"saved {page}")
 
 
 def _check_sar_env(recipe: Any, phase: Any) -> None:

@@ -11,7 +11,7 @@ from typing import Any
 from sar.evaluate import EvalResult
 from sar.experiments.phases import EvalPhase, Phase, TrainPhase
 from sar.tasks import task_for_env
-from sar.train import Method
+from sar.train import Method, TrainConfig
 
 COLUMNS = (
     "seed",
@@ -42,8 +42,8 @@ def _samples(run_dir: Path, planned: int) -> int:
     return int(json.loads(done.read_text())["num_timesteps"]) if done.is_file() else planned
 
 
-def _fit_clock_s(config: Any) -> float:
-    fit = Path(config.synergies).parent / "fit.json"
+def _fit_clock_s(fit_dir: Path) -> float:
+    fit = fit_dir / "fit.json"
     return float(json.loads(fit.read_text()).get("wall_clock_s", 0.0)) if fit.is_file() else 0.0
 
 
@@ -61,42 +61,51 @@ def summarize(phases: Sequence[Phase]) -> list[dict[str, Any]]:
     synergy phase's."""
     runs = {p.key: p for p in phases if isinstance(p, TrainPhase)}
     rows = []
-    evaluations = [
-        (phase, phase.output(env))
-        for phase in phases
-        if isinstance(phase, EvalPhase)
-        for env in phase.env_ids
-        if phase.output(env).is_file()
-    ]
-    for phase, output in evaluations:
-        run = runs[Path(phase.run_dir)]
-        config = run.config
-        samples, clock = _samples(run.run_dir, config.steps), _wall_clock_s(run.run_dir)
-        play = _play_dir(config)
-        if play is not None and play in runs:
-            samples += _samples(play, runs[play].config.steps)
-            play_clock = _wall_clock_s(play)
-            clock = None if clock is None or play_clock is None else clock + play_clock
-            if clock is not None and config.method is Method.SAR:
-                clock += _fit_clock_s(config)  # recording the play policy and fitting SAR
-        result = EvalResult.load(output)
-        rows.append(
-            {
-                "seed": config.seed,
-                "method": config.method.value,
-                "trained_on": config.env_id,
-                "samples_total": samples,
-                "wall_clock_h_total": None if clock is None else round(clock / 3600, 2),
-                "eval_env": result.env_id,
-                "episodes": len(result.episodes),
-                "unstable_episodes": result.unstable_episodes,
-                "success_any": round(result.success_any, 4),
-                "success_final": round(result.success_final, 4),
-                "distance_m": round(result.mean_distance, 3),
-                "return": round(result.mean_return, 2),
-            }
-        )
+    for phase in phases:
+        if not isinstance(phase, EvalPhase):
+            continue
+        for env in phase.env_ids:
+            if not phase.output(env).is_file():
+                continue
+            run = runs[Path(phase.run_dir)]
+            config = run.config
+            play = _play_dir(config)
+            played = (play, runs[play].config.steps) if play is not None and play in runs else None
+            fit = Path(config.synergies).parent if config.method is Method.SAR else None
+            rows.append(eval_row(config, run.run_dir, EvalResult.load(phase.output(env)), played, fit))
     return rows
+
+
+def eval_row(
+    config: TrainConfig,
+    run_dir: Path,
+    result: EvalResult,
+    play: tuple[Path, int] | None = None,
+    fit_dir: Path | None = None,
+) -> dict[str, Any]:
+    """One table row: ``result`` of the run in ``run_dir``, with the samples and wall-clock of its play run
+    (``play``: its directory and planned samples) and of the synergy fit in ``fit_dir`` added."""
+    samples, clock = _samples(run_dir, config.steps), _wall_clock_s(run_dir)
+    if play is not None:
+        samples += _samples(*play)
+        play_clock = _wall_clock_s(play[0])
+        clock = None if clock is None or play_clock is None else clock + play_clock
+    if clock is not None and fit_dir is not None:
+        clock += _fit_clock_s(fit_dir)  # recording the play policy and fitting SAR
+    return {
+        "seed": config.seed,
+        "method": config.method.value,
+        "trained_on": config.env_id,
+        "samples_total": samples,
+        "wall_clock_h_total": None if clock is None else round(clock / 3600, 2),
+        "eval_env": result.env_id,
+        "episodes": len(result.episodes),
+        "unstable_episodes": result.unstable_episodes,
+        "success_any": round(result.success_any, 4),
+        "success_final": round(result.success_final, 4),
+        "distance_m": round(result.mean_distance, 3),
+        "return": round(result.mean_return, 2),
+    }
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> Path:

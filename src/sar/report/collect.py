@@ -1,0 +1,145 @@
+"""Find the experiments under a results folder and read what their runs wrote, by layout alone.
+
+An experiment folder is one that holds ``seed<k>/`` folders (``sar run`` writes ``OUT/<recipe>/<preset>/``;
+a copied folder such as docs/results/reorient-quick/ works the same). Inside a seed folder, ``play/``,
+``synergies/``, one run per method and ``transfer/<env>/<method>/``. Paths inside config.yaml files are not
+followed, so results stay readable after they are moved.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sar.evaluate import EvalResult
+from sar.experiments import RECIPES
+from sar.experiments.summary import eval_row
+from sar.train import Method, TrainConfig, read_table
+
+SEED_DIR = re.compile(r"^seed(\d+)$")
+EXPERIMENT_FILE = "experiment.json"
+"""Written by ``sar run`` into the experiment folder: the command line, recipe, preset, methods, seeds."""
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One training run and what it wrote."""
+
+    path: Path
+    config: TrainConfig
+    role: str
+    """'play', 'target' (the recipe's train env) or 'transfer'."""
+    play_steps: int
+    """Samples of the play run before it (SAR-RL, RL+Curr), else 0: curves are offset by it."""
+    curve: list[dict[str, str]]
+    """Rows of evals.csv (evaluations during training)."""
+    evals: dict[str, EvalResult]
+    """Final evaluations by env id (eval/<env>.json)."""
+    done: bool
+
+    @property
+    def method(self) -> str:
+        return self.config.method.value
+
+    @property
+    def seed(self) -> int:
+        return self.config.seed
+
+
+@dataclass
+class Experiment:
+    """The runs of one experiment folder."""
+
+    root: Path
+    recipe: str | None
+    """Recipe name (experiment.json, else matched by the runs' envs), or None for runs of no recipe."""
+    preset: str | None
+    runs: list[RunRecord] = field(default_factory=list)
+    fits: dict[int, dict[str, Any]] = field(default_factory=dict)
+    """synergies/fit.json by seed (VAF curve, frames, N)."""
+    command: str | None = None
+    """The `sar run` command line, when experiment.json recorded it."""
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    """The experiment table: one row per run and evaluation env (:func:`sar.experiments.summary.eval_row`)."""
+
+    @property
+    def name(self) -> str:
+        return " / ".join(p for p in (self.recipe or self.root.name, self.preset) if p)
+
+    @property
+    def seeds(self) -> list[int]:
+        return sorted({r.seed for r in self.runs})
+
+    def runs_of(self, role: str) -> list[RunRecord]:
+        return [r for r in self.runs if r.role == role]
+
+
+def find_experiments(results: str | Path) -> list[Experiment]:
+    """Every experiment folder at or under ``results``, sorted by path."""
+    results = Path(results)
+    if not results.is_dir():
+        raise ValueError(f"{results}: no such folder; give the --out of `sar run` (e.g. runs)")
+    roots = sorted({p.parent for p in results.rglob("seed*") if p.is_dir() and SEED_DIR.match(p.name)})
+    roots = [r for r in roots if not any(SEED_DIR.match(part) for part in r.relative_to(results).parts)]
+    if SEED_DIR.match(results.name):
+        roots = [results.parent]
+    return [read_experiment(root) for root in roots]
+
+
+def read_experiment(root: Path) -> Experiment:
+    meta = json.loads((root / EXPERIMENT_FILE).read_text()) if (root / EXPERIMENT_FILE).is_file() else {}
+    experiment = Experiment(root, meta.get("recipe"), meta.get("preset"), command=meta.get("command"))
+    for seed_dir in sorted(d for d in root.iterdir() if d.is_dir() and SEED_DIR.match(d.name)):
+        play_cfg = seed_dir / "play" / "config.yaml"
+        play_steps = TrainConfig.load(play_cfg).steps if play_cfg.is_file() else 0
+        fit = seed_dir / "synergies" / "fit.json"
+        if fit.is_file():
+            experiment.fits[int(SEED_DIR.match(seed_dir.name).group(1))] = json.loads(fit.read_text())
+        for cfg in sorted(seed_dir.rglob("config.yaml")):
+            run = _read_run(cfg.parent, seed_dir, play_steps)
+            experiment.runs.append(run)
+            experiment.rows += _rows(run, seed_dir)
+    if experiment.recipe is None:
+        experiment.recipe = _match_recipe(experiment.runs)
+    if experiment.preset is None and experiment.recipe is not None:
+        experiment.preset = _match_preset(experiment.recipe, experiment.runs)
+    return experiment
+
+
+def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
+    config = TrainConfig.load(path / "config.yaml")
+    parts = path.relative_to(seed_dir).parts
+    role = "play" if config.method is Method.PLAY else ("transfer" if parts[0] == "transfer" else "target")
+    before = play_steps if config.method in (Method.SAR, Method.CURR) else 0
+    evals = {p.stem: EvalResult.load(p) for p in sorted((path / "eval").glob("*.json"))}
+    return RunRecord(
+        path, config, role, before, read_table(path / "evals.csv"), evals, (path / "done.json").is_file()
+    )
+
+
+def _rows(run: RunRecord, seed_dir: Path) -> list[dict[str, Any]]:
+    if run.role == "play":
+        return []
+    play = (seed_dir / "play", run.play_steps) if run.play_steps else None
+    fit = seed_dir / "synergies" if run.config.method is Method.SAR else None
+    return [eval_row(run.config, run.path, result, play, fit) for result in run.evals.values()]
+
+
+def _match_recipe(runs: list[RunRecord]) -> str | None:
+    targets = {r.config.env_id for r in runs if r.role == "target"}
+    for name, recipe in RECIPES.items():
+        if recipe.train_env in targets:
+            return name
+    return None
+
+
+def _match_preset(recipe: str, runs: list[RunRecord]) -> str | None:
+    """The preset whose train budget equals the SAR-RL / RL+Curr runs' samples."""
+    steps = {r.config.steps for r in runs if r.role == "target" and r.method in ("sar", "curr")}
+    for name, budget in RECIPES[recipe].presets.items():
+        if steps == {budget.train}:
+            return name
+    return None

@@ -1,0 +1,295 @@
+"""The paper's figures from an experiment's runs, as PNG and SVG: learning curves, zero-shot bars,
+distance per terrain, VAF curve, and rliable's aggregate scores.
+
+Colours follow the paper: SAR-RL blue, RL+Curr orange, RL-E2E green. Every figure says how many seeds it
+shows; bands and error bars are 95% bootstrap intervals over seeds (:mod:`sar.report.stats`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sar.report.collect import Experiment, RunRecord
+from sar.report.stats import bootstrap_mean, curve_band, iqm, probability_of_improvement
+from sar.tasks import Metric, task_for_env
+
+COLOURS = {"sar": "tab:blue", "curr": "tab:orange", "e2e": "tab:green", "play": "0.45"}
+LABELS = {"sar": "SAR-RL", "curr": "RL+Curr", "e2e": "RL-E2E", "play": "play"}
+ORDER = ("sar", "curr", "e2e")
+GRID_POINTS = 60
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A saved figure: ``path`` is the PNG, an SVG lies beside it."""
+
+    key: str
+    title: str
+    path: Path
+    caption: str
+
+
+@dataclass(frozen=True)
+class Missing:
+    """A figure that could not be made from these runs, and why."""
+
+    key: str
+    title: str
+    why: str
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    fig.savefig(path.with_suffix(".svg"))
+    _pyplot().close(fig)
+    return path
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed{'s' if n != 1 else ''}"
+
+
+def _metric_label(metric: Metric, source: str) -> tuple[str, str]:
+    """(eval column, axis label) of a task's headline metric in evals.csv or metrics.csv."""
+    if metric is Metric.SUCCESS:
+        return (f"{source}/success_any", "success rate (solved at any step)")
+    if metric is Metric.DISTANCE and source == "eval":
+        return ("eval/distance_m", "distance walked (m)")
+    return (f"{source}/return", "episode return")
+
+
+def _curve(run: RunRecord, metric: Metric) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """(samples from play's start, metric, source) of one run: its evaluations, else its training episodes."""
+    for source, rows in (("eval", run.curve), ("train", _metrics(run))):
+        column, _ = _metric_label(metric, source)
+        points = [(float(r["step"]), float(r[column])) for r in rows if r.get(column) not in (None, "")]
+        if len(points) >= 2:
+            x, y = np.array(points).T
+            return x + run.play_steps, y, source
+    return None
+
+
+def _metrics(run: RunRecord) -> list[dict[str, str]]:
+    from sar.train import read_table
+
+    return read_table(run.path / "metrics.csv")
+
+
+def _on_grid(curves: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Training-episode curves are logged at different steps per seed: put them on one shared grid."""
+    lo = max(float(x[0]) for x, _ in curves)
+    hi = min(float(x[-1]) for x, _ in curves)
+    grid = np.linspace(lo, hi, GRID_POINTS) if hi > lo else np.array([lo])
+    return [(grid, np.interp(grid, x, y)) for x, y in curves]
+
+
+def learning_curves(experiment: Experiment, env_id: str, runs: list[RunRecord], path: Path) -> Figure:
+    """Mean and 95% band over seeds per method, against samples counted from the start of play."""
+    plt = _pyplot()
+    metric = task_for_env(env_id).metric
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    sources, seeds = set(), 0
+    for method in ORDER:
+        curves = [c for r in runs if r.method == method and (c := _curve(r, metric)) is not None]
+        if not curves:
+            continue
+        sources |= {s for _, _, s in curves}
+        same_steps = all(s == "eval" for _, _, s in curves)
+        pairs = [(x, y) for x, y, _ in curves]
+        x, mean, lo, hi = curve_band(pairs if same_steps else _on_grid(pairs))
+        seeds = max(seeds, len(curves))
+        label = f"{LABELS[method]} ({_seeds(len(curves))})"
+        ax.plot(x / 1e3, mean, color=COLOURS[method], label=label, marker="." if same_steps else None)
+        if len(curves) > 1:
+            ax.fill_between(x / 1e3, lo, hi, color=COLOURS[method], alpha=0.2, lw=0)
+    source = "evaluations during training" if sources == {"eval"} else "training episodes (last 100)"
+    ax.set_xlabel("samples counted from the start of play (thousands)")
+    ax.set_ylabel(_metric_label(metric, "eval")[1])
+    if metric is Metric.SUCCESS:
+        ax.set_ylim(0, 1)
+    ax.set_title(f"{task_for_env(env_id).name}: {source}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    caption = (
+        f"Learning curves on {env_id} ({source}); mean over seeds, band: 95% bootstrap interval "
+        f"(shown with 2+ seeds). SAR-RL and RL+Curr start after their play run's samples."
+    )
+    return Figure(f"curves-{env_id}", f"Learning curves, {env_id}", _save(fig, path), caption)
+
+
+def score_bars(experiment: Experiment, runs: list[RunRecord], path: Path, *, title: str, key: str) -> Figure:
+    """Final score per evaluation env and method: mean over seeds with 95% bootstrap error bars."""
+    plt = _pyplot()
+    envs = list(dict.fromkeys(env for r in runs for env in r.evals))
+    metric = task_for_env(envs[0]).metric
+    methods = [m for m in ORDER if any(r.method == m for r in runs)]
+    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(envs), 4))
+    width = 0.8 / max(len(methods), 1)
+    n_max = 0
+    for i, method in enumerate(methods):
+        estimates = []
+        for env in envs:
+            values = [r.evals[env].headline() for r in runs if r.method == method and env in r.evals]
+            estimates.append(bootstrap_mean(values) if values else None)
+        xs = np.arange(len(envs)) + (i - (len(methods) - 1) / 2) * width
+        heights = [e.value if e else np.nan for e in estimates]
+        errors = np.array([[e.value - e.lo, e.hi - e.value] if e else [0, 0] for e in estimates]).T
+        n = max((e.n for e in estimates if e), default=0)
+        n_max = max(n_max, n)
+        ax.bar(xs, heights, width, yerr=errors if n > 1 else None, capsize=3, color=COLOURS[method],
+               label=f"{LABELS[method]} ({_seeds(n)})")  # fmt: skip
+    ax.set_xticks(np.arange(len(envs)), [task_for_env(e).name for e in envs])
+    ax.set_ylabel(_metric_label(metric, "eval")[1])
+    if metric is Metric.SUCCESS:
+        ax.set_ylim(0, 1)
+    ax.set_title(title, fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    caption = f"{title}: mean over {_seeds(n_max)} per method; error bars: 95% bootstrap interval (2+ seeds)."
+    return Figure(key, title, _save(fig, path), caption)
+
+
+def vaf_curve(experiment: Experiment, path: Path) -> Figure:
+    """Cumulative variance of the play activations explained by k synergies, per seed (appendix figure)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    chosen = set()
+    for seed, fit in sorted(experiment.fits.items()):
+        vaf = np.asarray(fit["vaf_curve"], dtype=float)
+        ax.plot(
+            np.arange(1, vaf.size + 1), vaf, marker=".", ms=3, label=f"seed {seed} ({fit['frames']} frames)"
+        )
+        chosen.add(int(fit["n_synergies"]))
+    ax.axhline(0.8, color="0.5", ls="--", lw=1, label="VAF 0.8")
+    for n in chosen:
+        ax.axvline(n, color="0.3", ls=":", lw=1, label=f"N = {n} used")
+    ax.set_xlabel("number of synergies")
+    ax.set_ylabel("variance accounted for (fraction)")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"VAF of the play activations ({_seeds(len(experiment.fits))})", fontsize=10)
+    caption = "Proportion of variance of the play policy's muscle activations explained by k PCA synergies."
+    return Figure("vaf", "Number of synergies: VAF", _save(fig, path), caption)
+
+
+def aggregate_scores(
+    experiment: Experiment, runs: list[RunRecord], path: Path
+) -> tuple[Figure, list[dict[str, str]]]:
+    """rliable: interquartile mean over runs and eval envs per method, and P(SAR-RL > baseline)."""
+    plt = _pyplot()
+    envs = sorted({env for r in runs for env in r.evals})
+    scores = {}
+    for method in ORDER:
+        mine = [r for r in runs if r.method == method and all(env in r.evals for env in envs)]
+        if mine:
+            scores[method] = np.array([[r.evals[env].headline() for env in envs] for r in mine])
+    table: list[dict[str, str]] = []
+    estimates = iqm(scores)
+    for method, est in estimates.items():
+        table.append({"statistic": f"IQM, {LABELS[method]}", "value": est.format(), "runs": str(est.n)})
+    improvements = {}
+    if "sar" in scores:
+        for other in (m for m in scores if m != "sar"):
+            est = probability_of_improvement(scores["sar"], scores[other])
+            improvements[other] = est
+            table.append(
+                {"statistic": f"P(SAR-RL > {LABELS[other]})", "value": est.format(), "runs": str(est.n)}
+            )
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
+    for i, (method, est) in enumerate(estimates.items()):
+        axes[0].errorbar(est.value, i, xerr=[[est.value - est.lo], [est.hi - est.value]], fmt="o",
+                         color=COLOURS[method], capsize=4)  # fmt: skip
+    axes[0].set_yticks(range(len(estimates)), [LABELS[m] for m in estimates])
+    axes[0].set_xlabel("interquartile mean of final score over runs x eval envs")
+    for i, (other, est) in enumerate(improvements.items()):
+        axes[1].errorbar(est.value, i, xerr=[[est.value - est.lo], [est.hi - est.value]], fmt="o",
+                         color=COLOURS[other], capsize=4)  # fmt: skip
+    axes[1].set_yticks(range(len(improvements)), [f"SAR-RL > {LABELS[m]}" for m in improvements])
+    axes[1].axvline(0.5, color="0.6", ls="--", lw=1)
+    axes[1].set_xlim(0, 1)
+    axes[1].set_xlabel("probability of improvement")
+    n = min((e.n for e in estimates.values()), default=0)
+    fig.suptitle(f"rliable aggregates over {len(envs)} eval envs, {_seeds(n)} per method; 95% stratified "
+                 "bootstrap intervals", fontsize=10)  # fmt: skip
+    caption = "IQM and probability of improvement (rliable); with one seed the intervals collapse to points."
+    return Figure("aggregate", "Aggregate scores (rliable)", _save(fig, path), caption), table
+
+
+def all_figures(
+    experiment: Experiment, out: Path
+) -> tuple[list[Figure], list[Missing], list[dict[str, str]]]:
+    """Every figure these runs allow, what is missing and why, and the aggregate statistics table."""
+    figures: list[Figure] = []
+    missing: list[Missing] = []
+    stats: list[dict[str, str]] = []
+
+    def attempt(key: str, title: str, make: Callable[[], Any], why_not: str | None) -> Any:
+        if why_not:
+            missing.append(Missing(key, title, why_not))
+            return None
+        return make()
+
+    targets = experiment.runs_of("target")
+    for env_id in sorted({r.config.env_id for r in experiment.runs if r.role != "play"}):
+        runs = [r for r in experiment.runs if r.config.env_id == env_id and r.role != "play"]
+        logged = any(len(_metrics(r)) >= 2 or len(r.curve) >= 2 for r in runs)
+        fig = attempt(
+            f"curves-{env_id}", f"Learning curves, {env_id}",
+            lambda env_id=env_id, runs=runs: learning_curves(
+                experiment, env_id, runs, out / f"curves-{env_id}.png"
+            ),
+            None if logged else "no run logged 2+ rows of metrics yet",
+        )  # fmt: skip
+        if fig:
+            figures.append(fig)
+    evaluated = [r for r in targets if r.evals]
+    fig = attempt(
+        "zero-shot", "Final and zero-shot scores",
+        lambda: score_bars(experiment, evaluated, out / "zero-shot.png",
+                           title="Trained env and zero-shot envs", key="zero-shot"),
+        None if evaluated else "no target-task run has been evaluated yet (eval/<env>.json)",
+    )  # fmt: skip
+    if fig:
+        figures.append(fig)
+    transfers = [r for r in experiment.runs_of("transfer") if r.evals]
+    if experiment.runs_of("transfer") or experiment.recipe == "locomotion":
+        fig = attempt(
+            "transfer", "Few-shot transfer per env",
+            lambda: score_bars(experiment, transfers, out / "transfer.png",
+                               title="Few-shot transfer (per terrain / object set)", key="transfer"),
+            None if transfers else "no transfer run has been evaluated yet",
+        )  # fmt: skip
+        if fig:
+            figures.append(fig)
+    fig = attempt(
+        "vaf", "Number of synergies: VAF", lambda: vaf_curve(experiment, out / "vaf.png"),
+        None if experiment.fits else "no synergies/fit.json (SAR-RL not run, or its fit not done)",
+    )  # fmt: skip
+    if fig:
+        figures.append(fig)
+    result = attempt(
+        "aggregate", "Aggregate scores (rliable)",
+        lambda: aggregate_scores(experiment, evaluated, out / "aggregate.png"),
+        None if evaluated else "no evaluated target-task runs",
+    )  # fmt: skip
+    if result:
+        figures.append(result[0])
+        stats = result[1]
+    return figures, missing, stats

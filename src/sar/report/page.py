@@ -1,0 +1,148 @@
+"""`sar report`: one static HTML page (opens from disk, no server) with every experiment under a results
+folder: its table, figures, statistics, each run's config, the commands behind it, and what is missing."""
+
+from __future__ import annotations
+
+import html
+import shutil
+import subprocess
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import jinja2
+
+from sar import __version__
+from sar.report.collect import Experiment, find_experiments
+from sar.report.figures import LABELS, Figure, Missing, all_figures
+from sar.tasks import Metric, task_for_env
+
+NOT_YET = (
+    ("ablations", "Ablations (phi proactive and post hoc, N first vs last, random representation, decoding)",
+     "no ablation runs under this folder"),
+    ("contributions", "Synergy contributions over training", "no per-checkpoint contribution analysis found"),
+    ("videos", "Rollout videos", "no rollout videos found (videos/*.mp4 or *.webm in the experiment folder)"),
+)  # fmt: skip
+"""Pieces the paper has that a report may lack; listed as missing unless their files are present."""
+
+TEMPLATE = "template.html"
+"""The page (jinja2, autoescaped), beside this module."""
+
+
+def _commit() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+            cwd=Path(__file__).parent,
+        )  # fmt: skip
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return out.stdout.strip() or None
+
+
+def _command(e: Experiment) -> tuple[str, bool]:
+    if e.command:
+        return e.command, True
+    methods = (
+        ",".join(m for m in ("sar", "e2e", "curr") if any(r.method == m for r in e.runs)) or "sar,e2e,curr"
+    )
+    seeds = ",".join(str(s) for s in e.seeds) or "0"
+    out = e.root.parent.parent if e.recipe and e.root.parent.name == e.recipe else e.root.parent
+    recipe = e.recipe or "<experiment>"
+    return (
+        f"sar run {recipe} --preset {e.preset or '<preset>'} --methods {methods} --seeds {seeds} --out {out}",
+        False,
+    )
+
+
+def _table(e: Experiment) -> tuple[list[list[str]], str]:
+    if not e.rows:
+        return [], ""
+    envs = list(dict.fromkeys(r["eval_env"] for r in e.rows))
+    metric = task_for_env(envs[0]).metric
+    column = (
+        "distance_m"
+        if metric is Metric.DISTANCE
+        else ("success_any" if metric is Metric.SUCCESS else "return")
+    )
+    head = ["seed", "method", "trained on", "samples", "hours", *[task_for_env(v).name for v in envs]]
+    table = [head]
+    keys = list(dict.fromkeys((r["seed"], r["method"], r["trained_on"]) for r in e.rows))
+    for seed, method, trained in sorted(keys, key=lambda k: (k[2], k[1], k[0])):
+        mine = [r for r in e.rows if (r["seed"], r["method"], r["trained_on"]) == (seed, method, trained)]
+        by_env = {r["eval_env"]: r[column] for r in mine}
+        hours = mine[0]["wall_clock_h_total"]
+        table.append([
+            str(seed), LABELS.get(method, method), task_for_env(trained).name,
+            f"{mine[0]['samples_total']:,}",
+            "-" if hours is None else f"{hours:.2f}",
+            *[f"{by_env[v]:.3f}" if v in by_env else "-" for v in envs],
+        ])  # fmt: skip
+    episodes = sorted({r["episodes"] for r in e.rows})
+    note = (
+        f"{column.replace('_', ' ')} per evaluation env, {'/'.join(map(str, episodes))} episodes each; "
+        "samples and hours are counted from the start of play (SAR-RL's hours include the synergy fit)."
+    )
+    return table, note
+
+
+def _videos(e: Experiment, out: Path, index: int) -> list[dict[str, str]]:
+    found = sorted(p for ext in ("mp4", "webm") for p in e.root.rglob(f"*.{ext}"))
+    videos = []
+    for i, path in enumerate(found):
+        target = out / f"e{index}" / "videos" / f"{i:02d}-{path.name}"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, target)
+        kind = "video/mp4" if path.suffix == ".mp4" else "video/webm"
+        videos.append(
+            {"src": str(target.relative_to(out)), "type": kind, "name": str(path.relative_to(e.root))}
+        )
+    return videos
+
+
+def _run_summary(run: Any) -> str:
+    state = "finished" if run.done else "not finished"
+    evals = ", ".join(f"{task_for_env(k).name} {v.headline():.3f}" for k, v in run.evals.items())
+    return f"{LABELS.get(run.method, run.method)}, seed {run.seed}, {run.config.steps:,} samples, {state}" + (
+        f"; {evals}" if evals else ""
+    )
+
+
+def build_report(results: str | Path, out: str | Path, *, command: str = "sar report") -> Path:
+    """Write ``out/index.html`` and its figures for every experiment under ``results``; returns the page."""
+    results, out = Path(results), Path(out)
+    experiments = find_experiments(results)
+    out.mkdir(parents=True, exist_ok=True)
+    sections = []
+    for index, e in enumerate(experiments):
+        figures, missing, stats = all_figures(e, out / f"e{index}")
+        videos = _videos(e, out, index)
+        extra = [Missing(k, t, w) for k, t, w in NOT_YET if not (k == "videos" and videos)]
+        table, note = _table(e)
+        cmd, recorded = _command(e)
+        sections.append({
+            "name": e.name, "anchor": f"e{index}", "root": str(e.root), "seeds": f"{len(e.seeds)} seed(s)",
+            "command": cmd, "recorded": recorded, "table": table, "metric_note": note, "stats": stats,
+            "figures": [_figure(f, out) for f in figures], "videos": videos, "missing": missing + extra,
+            "runs": [
+                {"rel": str(r.path.relative_to(e.root)), "summary": _run_summary(r),
+                 "config_path": str(r.path / "config.yaml"), "config": (r.path / "config.yaml").read_text()}
+                for r in e.runs
+            ],
+        })  # fmt: skip
+    loader = jinja2.PackageLoader("sar.report", ".")
+    page = jinja2.Environment(loader=loader, autoescape=True, undefined=jinja2.StrictUndefined).get_template(
+        TEMPLATE
+    )
+    text = page.render(
+        results=str(results), made=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"), version=__version__,
+        commit=_commit(), command=html.unescape(command), experiments=sections,
+    )  # fmt: skip
+    path = out / "index.html"
+    path.write_text(text)
+    return path
+
+
+def _figure(f: Figure, out: Path) -> dict[str, str]:
+    src = f.path.relative_to(out)
+    return {"src": str(src), "svg": str(src.with_suffix(".svg")), "title": f.title, "caption": f.caption}

@@ -1,0 +1,58 @@
+"""`sar report` on the committed quick-run results (docs/results/), checked as files and in a real browser."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from conftest import open_in_browser
+from sar.report.collect import find_experiments
+from sar.report.page import build_report
+
+RESULTS = Path(__file__).parent.parent / "docs" / "results"
+pytestmark = pytest.mark.skipif(not RESULTS.is_dir(), reason="docs/results/ not in this checkout")
+
+
+def test_finds_the_quick_experiment_by_its_layout():
+    (experiment,) = find_experiments(RESULTS)
+    assert (experiment.recipe, experiment.preset, experiment.seeds) == ("reorient", "quick", [0])
+    assert {r.method for r in experiment.runs} == {"play", "sar", "e2e", "curr"}
+    assert len(experiment.rows) == 9 and set(experiment.fits) == {0}
+    sar = next(
+        r for r in experiment.rows if r["method"] == "sar" and r["eval_env"] == "myoHandReorient100-v0"
+    )
+    assert sar["samples_total"] == 550_000  # play 250k + SAR-RL 300k, as docs/results.md says
+    assert sar["success_any"] == pytest.approx(0.277, abs=5e-4)
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    return build_report(RESULTS, out)
+
+
+@pytest.mark.slow
+def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
+    html = quick_report.read_text()
+    folder = quick_report.parent / "e0"
+    for name in ("curves-myoHandReorient100-v0", "zero-shot", "vaf", "aggregate"):
+        assert (folder / f"{name}.png").stat().st_size > 10_000 and (folder / f"{name}.svg").is_file()
+        assert f'src="e0/{name}.png"' in html
+    assert "sar run reorient --preset quick --methods sar,e2e,curr --seeds 0" in html
+    assert "P(SAR-RL &gt; RL-E2E)" in html and "0.277" in html
+    assert html.count("<details>") == 4 and "sar train --config" in html
+    assert "Ablations" in html and "Rollout videos" in html  # listed as missing, not dropped
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_report_opens_in_a_browser_without_errors(quick_report, tmp_path):
+    moved = tmp_path / "moved"
+    shutil.copytree(quick_report.parent, moved)  # relative links: the folder works wherever it is copied
+    seen = open_in_browser(moved / "index.html")
+    assert seen["errors"] == [] and seen["title"].startswith("SAR report")
+    assert len(seen["images"]) == 4
+    assert all(i["w"] > 0 and i["h"] > 0 for i in seen["images"]), seen["images"]
+    assert all(v["ready"] >= 1 and not v["error"] for v in seen["videos"]), seen["videos"]
