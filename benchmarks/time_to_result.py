@@ -6,7 +6,8 @@ the reference configuration and for our default, trained side by side (one pinne
 - reference: the MyoSuite SAR tutorial's SAC settings (one env, one update per sample, float32) in our
   training loop (which updates after every step rather than after every episode: the same number of
   updates, spread evenly);
-- ours: the agent of the `quick` presets (``sar.experiments.recipe.QUICK_AGENT``).
+- ours: the agent of the `quick` presets (``sar.experiments.recipe.QUICK_AGENT``);
+- ours_bf16: the same with ``precision: bf16``, after ours on the same core (a candidate default).
 
 "Reached" means two evaluations in a row at or above the target (one 100-episode evaluation has a standard
 error of ~0.05 near 0.5), and the time is the first of the two. Evaluations are spaced about equally in
@@ -52,6 +53,13 @@ def configs() -> dict[str, dict[str, Any]]:
             "n_envs": quick.n_envs,
             "updates_per_step": quick.updates_per_step,
             "precision": quick.precision.value,
+            "eval_every": 25_000,
+            "steps": 3_000_000,
+        },
+        "ours_bf16": {
+            "n_envs": quick.n_envs,
+            "updates_per_step": quick.updates_per_step,
+            "precision": "bf16",
             "eval_every": 25_000,
             "steps": 3_000_000,
         },
@@ -109,7 +117,7 @@ def plot(curves: dict[str, list[dict[str, str]]], target: float, path: Path) -> 
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    colours = {"reference": "0.4", "ours": "tab:blue"}
+    colours = {"reference": "0.4", "ours": "tab:blue", "ours_bf16": "tab:cyan"}
     for name, evals in curves.items():
         t = [float(r["time/train_s"]) / 60 for r in evals]
         n = [int(r["step"]) / 1e3 for r in evals]
@@ -144,24 +152,29 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     cfgs = configs()
-    budget = {"reference": args.hours * 3600, "ours": args.ours_hours * 3600}
+    budget = {name: (args.hours if name == "reference" else args.ours_hours) * 3600 for name in cfgs}
     runs = {name: args.out / name for name in cfgs}
+    cores = {"reference": 0, "ours": 1, "ours_bf16": 1}  # ours, then its bf16 variant, on the second core
+
+    def reached(name: str) -> bool:
+        evals = read_table(runs[name] / "evals.csv")
+        return name == "reference" and first_reaching(evals, args.target) is not None
 
     def finished(name: str) -> bool:
-        evals = read_table(runs[name] / "evals.csv")
-        reached = name == "reference" and first_reaching(evals, args.target) is not None
-        return reached or trained_s(runs[name]) >= budget[name] or (runs[name] / "done.json").is_file()
+        done = (runs[name] / "done.json").is_file()
+        return reached(name) or trained_s(runs[name]) >= budget[name] or done
 
-    procs = {
-        name: start(name, cfg, runs[name], core, args.seed)
-        for core, (name, cfg) in enumerate(cfgs.items())
-        if not finished(name)
-    }
+    queues = {core: [n for n in cfgs if cores[n] == core and not finished(n)] for core in set(cores.values())}
+    procs: dict[str, subprocess.Popen] = {}
     stop = {"now": False}
     signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     failed = []
-    while procs:
+    while any(queues.values()) or procs:
+        for core, queue in queues.items():
+            if queue and not any(cores[n] == core for n in procs) and not stop["now"]:
+                name = queue.pop(0)
+                procs[name] = start(name, cfgs[name], runs[name], core, args.seed)
         time.sleep(5)
         for name, proc in list(procs.items()):
             metrics = read_table(runs[name] / "metrics.csv")  # a row every 20 episodes: a fine-grained clock
@@ -170,15 +183,11 @@ def main() -> None:
                 if proc.returncode != 0:
                     failed.append(name)
                 del procs[name]
-            elif (
-                stop["now"]
-                or spent >= budget[name]
-                or (name == "reference" and first_reaching(read_table(runs[name] / "evals.csv"), args.target))
-            ):
+            elif stop["now"] or spent >= budget[name] or reached(name):
                 proc.send_signal(signal.SIGTERM)  # evaluates nothing more, checkpoints, exits
                 proc.wait()
                 del procs[name]
-        if stop["now"]:
+        if stop["now"] and not procs:
             sys.exit("stopped; run the same command again to resume")
     if failed:
         sys.exit(f"{', '.join(failed)} failed; see {args.out}/<name>.log")
@@ -189,7 +198,7 @@ def main() -> None:
     result = {
         "env": ENV,
         "target": args.target,
-        "hours": {"reference_at_most": args.hours, "ours": args.ours_hours},
+        "hours": {"reference_at_most": args.hours, "ours and ours_bf16": args.ours_hours},
         "configs": cfgs,
         "reached": {name: first_reaching(c, args.target) for name, c in curves.items()},
         "success_at_equal_wall_clock": {

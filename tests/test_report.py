@@ -40,10 +40,12 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     for name in ("curves-myoHandReorient100-v0", "zero-shot", "vaf", "aggregate"):
         assert (folder / f"{name}.png").stat().st_size > 10_000 and (folder / f"{name}.svg").is_file()
         assert f'src="e0/{name}.png"' in html
+    assert 'src="e0/poses-0.png"' in html  # docs/results/reorient-quick/seed0/synergies/poses.png
     assert "sar run reorient --preset quick --methods sar,e2e,curr --seeds 0" in html
     assert "P(SAR-RL &gt; RL-E2E)" in html and "0.277" in html
     assert html.count("<details>") == 4 and "sar train --config" in html
-    assert "Ablations" in html and "Rollout videos" in html  # listed as missing, not dropped
+    assert "Ablation: SAR-RL trained at each phi" in html and "Rollout videos" in html  # missing, listed
+    assert "sar run reorient-phi --preset quick --seeds 0" in html
 
 
 @pytest.mark.slow
@@ -53,6 +55,6 @@ def test_report_opens_in_a_browser_without_errors(quick_report, tmp_path):
     shutil.copytree(quick_report.parent, moved)  # relative links: the folder works wherever it is copied
     seen = open_in_browser(moved / "index.html")
     assert seen["errors"] == [] and seen["title"].startswith("SAR report")
-    assert len(seen["images"]) == 4
+    assert len(seen["images"]) == 5  # 4 figures and the committed synergy poses
     assert all(i["w"] > 0 and i["h"] > 0 for i in seen["images"]), seen["images"]
     assert all(v["ready"] >= 1 and not v["error"] for v in seen["videos"]), seen["videos"]

@@ -75,23 +75,70 @@ def test_rerun_skips_everything(smoke_run):
     assert "0 phases done now, 8 already done" in again.stdout
 
 
-def test_report_on_the_smoke_run_opens_in_a_browser(smoke_run, tmp_path):
+def test_video_poses_and_report_of_the_smoke_run(smoke_run, tmp_path):
+    import imageio.v3 as iio
+
     from conftest import open_in_browser
 
     root, _ = smoke_run
+    seed = root / "seed0"
+    video = seed / "sar" / "videos" / "reorient100.mp4"
+    done = _sar("video", str(seed / "sar"), "-o", str(video), "--episodes", "1", "--width", "128",
+                "--height", "96", timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    frames = iio.imread(video, plugin="FFMPEG", index=None)
+    assert frames.shape[1:] == (96, 128, 3) and len(frames) >= 10 and frames.std() > 5  # drawn, not black
+    assert "1 episodes" in done.stdout and "MUJOCO_GL=" in done.stdout
+    poses = seed / "synergies" / "poses.png"
+    done = _sar("poses", str(seed / "synergies" / "synergies.npz"), "--task", "reorient8", "-o", str(poses),
+                "--synergies", "2", "--hold-steps", "3", timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert iio.imread(poses).std() > 5
+    bad = _sar("video", str(seed / "sar"), "-o", str(tmp_path / "x.gif"), timeout=120)
+    assert bad.returncode == 2 and "name it .mp4 or .webm" in bad.stderr
+
     recorded = json.loads((root / "experiment.json").read_text())
     assert recorded["command"].startswith("sar run reorient --preset smoke")
     done = _sar("report", str(root.parent.parent), "-o", str(tmp_path / "report"), timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     html = (tmp_path / "report" / "index.html").read_text()
     assert "reorient / smoke" in html and recorded["command"] in html
-    for name in ("zero-shot", "vaf", "aggregate"):
+    for name in ("zero-shot", "vaf", "aggregate", "poses-0"):
         assert (tmp_path / "report" / "e0" / f"{name}.png").is_file()
     # too few episodes for a metrics row: the curves are listed as missing, with the reason
     has_curves = (tmp_path / "report" / "e0" / "curves-myoHandReorient100-v0.png").is_file()
     assert has_curves or "no run logged 2+ rows of metrics yet" in html
     seen = open_in_browser(tmp_path / "report" / "index.html")
     assert seen["errors"] == [] and seen["images"] and all(i["w"] > 0 for i in seen["images"])
+    assert len(seen["videos"]) == 1 and seen["videos"][0]["ready"] >= 1 and not seen["videos"][0]["error"]
+
+
+def test_ablations_reuse_the_smoke_run_and_appear_in_the_report(smoke_run, tmp_path):
+    root, _ = smoke_run
+    out = root.parent.parent
+    for name in ("reorient-phi-posthoc", "reorient-first-last", "reorient-random", "reorient-decoding",
+                 "reorient-phi"):  # fmt: skip
+        done = _sar("run", name, "--preset", "smoke", "--out", str(out), "--jobs", "2")
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert " 0 failed, 0 blocked" in done.stdout and "already done" in done.stdout  # play etc. reused
+    seed = root / "seed0"
+    posthoc = json.loads((seed / "sar" / "eval" / "phi-0.2" / "myoHandReorientOOD-v0.json").read_text())
+    assert posthoc["env_id"] == "myoHandReorientOOD-v0" and len(posthoc["episodes"]) == 3
+    last = json.loads((seed / "ablations" / "first-last" / "bases" / "last" / "basis.json").read_text())
+    assert last["indices"] == list(range(19, 39))  # the last 20 of min(2 x 20, 39 muscles) = 39 synergies
+    assert (seed / "ablations" / "decoding" / "direct" / "done.json").is_file()
+    recorded = json.loads((root / "experiment.json").read_text())
+    assert set(recorded["ablations"]) == {"reorient-phi-posthoc", "reorient-first-last", "reorient-random",
+                                          "reorient-decoding", "reorient-phi"}  # fmt: skip
+    assert recorded["command"].startswith("sar run reorient --preset smoke")  # the recipe's own, kept
+    with (root / "summary.csv").open() as f:
+        variants = {r["variant"] for r in csv.DictReader(f)}
+    assert {"", "phi/phi-0.2", "first-last/last", "random/random", "decoding/direct"} <= variants
+    done = _sar("report", str(out), "-o", str(tmp_path / "report"), timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    for kind in ("phi", "phi-posthoc", "first-last", "random", "decoding"):
+        assert (tmp_path / "report" / "e0" / f"ablation-{kind}.png").is_file(), kind
+    assert "Ablation:" not in (tmp_path / "report" / "index.html").read_text()  # none listed as missing
 
 
 def test_eval_command_on_a_sar_run(smoke_run):

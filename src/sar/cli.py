@@ -387,7 +387,13 @@ def eval_(
 
 @app.command()
 def run(
-    experiment: Annotated[str, typer.Argument(help="reorient or locomotion")],
+    experiment: Annotated[
+        str,
+        typer.Argument(
+            help="reorient, locomotion, or an ablation: reorient-phi, reorient-phi-posthoc, "
+            "reorient-first-last, reorient-random, reorient-decoding"
+        ),
+    ],
     preset: Annotated[str, typer.Option(help="budget: smoke (CI), quick (~2 h per method here), paper")] = (
         "smoke"
     ),
@@ -400,29 +406,37 @@ def run(
     """Run a paper experiment: play, synergies, SAR-RL / RL-E2E / RL+Curr, evaluations; skips what is done,
     resumes what was interrupted, shares the play run between SAR-RL and RL+Curr."""
     from sar.experiments import get_recipe, plan
+    from sar.experiments.ablations import ABLATIONS, plan_ablation
     from sar.experiments.phases import TrainPhase
     from sar.experiments.runner import execute
     from sar.experiments.summary import format_table, summarize, write_csv
 
-    recipe = get_recipe(experiment)
+    ablation = ABLATIONS.get(experiment)
+    recipe = ablation.base if ablation else get_recipe(experiment)
     recipe.budget(preset)
     try:
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
     except ValueError:
         raise ValueError(f"--seeds must be comma-separated integers, e.g. 0,1,2; got {seeds!r}") from None
-    phases = plan(recipe, preset, methods, seed_list, out)
+    if ablation:
+        if methods not in ("sar", "sar,e2e,curr"):
+            raise ValueError(f"{experiment} is an ablation of SAR-RL; it takes no --methods")
+        phases = plan_ablation(ablation, preset, seed_list, out)
+    else:
+        phases = plan(recipe, preset, methods, seed_list, out)
     for phase in phases:
         if isinstance(phase, TrainPhase) and phase.config.method.value == "sar" and not dry_run:
             _check_sar_env(recipe, phase)
     root = out / recipe.name / preset
-    _echo(f"{recipe.name} / {preset}: {recipe.description}; {len(phases)} phases under {root}")
+    what = f"{ablation.description} ({experiment})" if ablation else recipe.description
+    _echo(f"{recipe.name} / {preset}: {what}; {len(phases)} phases under {root}")
     for phase in phases:
         started = isinstance(phase, TrainPhase) and (phase.key / "config.yaml").exists()
         state = "done" if phase.done() else ("resume" if started else "todo")
         _echo(f"  [{state:6s}] {phase.key.relative_to(root)}: {phase.describe()}")
     if dry_run:
         return
-    _record_experiment(root, recipe.name, preset, methods, seed_list)
+    _record_experiment(root, experiment, recipe.name, preset, methods, seed_list)
     outcome = execute(phases, jobs, root=root)
     rows = summarize(phases)
     path = write_csv(rows, root / "summary.csv")
@@ -436,8 +450,11 @@ def run(
         raise SystemExit(1)
 
 
-def _record_experiment(root: Path, recipe: str, preset: str, methods: str, seeds: list[int]) -> None:
-    """experiment.json: the command line behind the folder, for `sar report` (one entry per invocation)."""
+def _record_experiment(
+    root: Path, name: str, recipe: str, preset: str, methods: str, seeds: list[int]
+) -> None:
+    """experiment.json: the command lines behind the folder, for `sar report` (one entry per invocation;
+    an ablation's under ``ablations``, the recipe's own under ``command``)."""
     import json
     import shlex
     from datetime import UTC, datetime
@@ -450,10 +467,13 @@ def _record_experiment(root: Path, recipe: str, preset: str, methods: str, seeds
     command = shlex.join(["sar", *sys.argv[1:]])
     root.mkdir(parents=True, exist_ok=True)
     invocation = {"command": command, "at": datetime.now(UTC).isoformat()}
-    write_json_atomically(path, {
-        "recipe": recipe, "preset": preset, "methods": methods, "seeds": seeds, "command": command,
-        "invocations": [*old.get("invocations", []), invocation],
-    }, indent=1)  # fmt: skip
+    record = {"recipe": recipe, "preset": preset, **old}
+    if name == recipe:
+        record.update(methods=methods, seeds=seeds, command=command)
+    else:
+        record["ablations"] = {**old.get("ablations", {}), name: command}
+    record["invocations"] = [*old.get("invocations", []), invocation]
+    write_json_atomically(path, record, indent=1)
 
 
 @app.command()
@@ -471,6 +491,55 @@ def report(
 
     page = build_report(results, out, command=shlex.join(["sar", *sys.argv[1:]]))
     _echo(f"saved {page}")
+
+
+@app.command()
+def video(
+    run_dir: Annotated[Path, typer.Argument(help="a run directory (the --out of `sar train`)")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="video file, .mp4 (H.264) or .webm (VP9)")],
+    task: Annotated[str | None, typer.Option(help="env id or task name (default: the run's own)")] = None,
+    episodes: Annotated[int, typer.Option(min=1)] = 3,
+    seed: Annotated[int, typer.Option(help="seed of the first episode (then +1 each)")] = 0,
+    checkpoint: Annotated[
+        bool, typer.Option(help="the latest checkpoint instead of the final policy")
+    ] = False,
+    width: Annotated[int, typer.Option(min=16, help="pixels; multiples of 16 encode as given")] = 512,
+    height: Annotated[int, typer.Option(min=16)] = 384,
+) -> None:
+    """Render a run's deterministic policy offscreen (MUJOCO_GL=egl on a GPU, osmesa otherwise)."""
+    from sar.video import choose_gl
+
+    backend = choose_gl()  # before MuJoCo is imported
+    from sar.video import record_video
+
+    env_id = _env_id(task) if task else None
+    done = record_video(
+        run_dir, out, env_id, episodes=episodes, seed=seed, which="checkpoint" if checkpoint else "final",
+        width=width, height=height, progress=sys.stderr.isatty(),
+    )  # fmt: skip
+    solved = sum(e["solved_final"] for e in done["episodes"])
+    _echo(
+        f"saved {out}: {done['frames']} frames at {done['fps']:.1f} fps, {episodes} episodes "
+        f"({solved} solved at the end), rendered with MUJOCO_GL={backend}"
+    )
+
+
+@app.command()
+def poses(
+    basis: Annotated[Path, typer.Argument(help="a synergy basis (.npz)")],
+    task: Annotated[str, typer.Option(help="env id or task name the basis drives")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="image file (.png)")],
+    synergies: Annotated[int, typer.Option(min=1, help="how many synergies, from the first")] = 5,
+    hold_steps: Annotated[int, typer.Option(min=1, help="env steps each value is held")] = 30,
+) -> None:
+    """What each synergy does: the body held at decode(z), one synergy swept over [-1, 1]."""
+    from sar.video import choose_gl
+
+    backend = choose_gl()
+    from sar.video import synergy_poses
+
+    path = synergy_poses(basis, _env_id(task), out, synergies=synergies, hold_steps=hold_steps)
+    _echo(f"saved {path} (rendered with MUJOCO_GL={backend})")
 
 
 def _check_sar_env(recipe: Any, phase: Any) -> None:

@@ -12,16 +12,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 from sar.policies import Policy
 
-_UNSTABLE = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-)
 StepHook = Callable[[np.ndarray, dict[str, Any]], bool]
 """Called after each stable step with (action sent, info); returning False marks the episode unstable."""
 
@@ -31,7 +25,14 @@ def unstable_warnings(env: gym.Env) -> int:
     data = getattr(env.unwrapped, "data", None)
     if data is None or not hasattr(data, "warning"):
         return 0
-    return int(sum(data.warning[int(w)].number for w in _UNSTABLE))
+    import mujoco  # here, not at import: `import sar` must leave MUJOCO_GL choosable (sar.video)
+
+    unstable = (
+        mujoco.mjtWarning.mjWARN_BADQACC,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+    )
+    return int(sum(data.warning[int(w)].number for w in unstable))
 
 
 @dataclass(frozen=True)

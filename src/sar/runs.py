@@ -64,14 +64,18 @@ class Run:
     def policy(self, which: str = "final", deterministic: bool = True) -> Policy:
         return self.agent(which).policy(deterministic)
 
-    def make_env(self, env_id: str | None = None) -> gym.Env:
-        """``env_id`` (default: the run's own env) wrapped as the run's policy acts on it."""
+    def make_env(self, env_id: str | None = None, *, phi: float | None = None) -> gym.Env:
+        """``env_id`` (default: the run's own env) wrapped as the run's policy acts on it; for SAR-RL,
+        ``phi`` replaces the trained blend weight (the paper's post hoc modulation of SAR's weight)."""
         config = self.config
+        if phi is not None and config.method is not Method.SAR:
+            raise ValueError(f"phi applies to SAR-RL runs only; {self.path} is a {config.method.value} run")
         env = make_env(env_id or config.env_id)
         if config.method is Method.SAR:
             kept = self.path / "synergies.npz"  # the copy the run trained with, if it has one
             basis = SynergyBasis.load(kept if kept.is_file() else config.synergies)  # type: ignore[arg-type]
-            env = SynergyActionWrapper(env, basis, config.phi, decoding=config.decoding)
+            weight = config.phi if phi is None else phi
+            env = SynergyActionWrapper(env, basis, weight, decoding=config.decoding)
         return env
 
     def eval_path(self, env_id: str, which: str = "final") -> Path:
@@ -89,6 +93,7 @@ def evaluate_run(
     deterministic: bool = True,
     progress: bool = False,
     output: str | Path | None = None,
+    phi: float | None = None,
 ) -> EvalResult:
     """Evaluate a run's saved policy on ``env_id`` (default: its training env) and save the JSON.
 
@@ -99,13 +104,14 @@ def evaluate_run(
     run = run if isinstance(run, Run) else Run.open(run)
     env_id = env_id or run.config.env_id
     policy = run.policy(which, deterministic)
-    env = run.make_env(env_id)
+    env = run.make_env(env_id, phi=phi)
     try:
         result = evaluate(policy, env, episodes, seed, deterministic, progress=progress)
     finally:
         env.close()
     result.save(output or run.eval_path(env_id, which))
-    _log_scalars(run.path, env_id, result.summary(), run.steps_done)
+    if phi is None:  # a post hoc phi is not the run's own score
+        _log_scalars(run.path, env_id, result.summary(), run.steps_done)
     return result
 
 

@@ -302,6 +302,47 @@ class SynergyBasis:
             },
         )
 
+    @classmethod
+    def random(
+        cls, activations: Any, n_synergies: int, seed: int = 0, space: Space | str = Space.ACTIVATION
+    ) -> SynergyBasis:
+        """A representation of SAR's shapes with no structure from the data: a random orthonormal
+        "PCA" (N x M) and a random Gaussian "unmixing" (N x N), centred on the data and min-max scaled on
+        their sources exactly as :meth:`fit` scales its ICA sources (paper, appendix ablation "SAR versus
+        random representations"). ``vaf`` holds the cumulative VAF of the random directions."""
+        space = as_enum(Space, space, "space")
+        data = check_activations(activations)
+        muscles = data.shape[1]
+        if isinstance(n_synergies, bool) or not 1 <= int(n_synergies) <= muscles:
+            raise ValueError(f"n_synergies must be an integer in 1..{muscles}; got {n_synergies!r}")
+        n = int(n_synergies)
+        rng = np.random.default_rng(seed)
+        q, _ = np.linalg.qr(rng.standard_normal((muscles, n)))
+        components = q.T  # orthonormal rows
+        mean = data.mean(axis=0)
+        scores = (data - mean) @ components.T
+        unmixing = rng.standard_normal((n, n))
+        ica_mean = scores.mean(axis=0)
+        sources = (scores - ica_mean) @ unmixing.T
+        centred = data - mean
+        total = float(np.sum(centred**2))
+        captured = np.cumsum(np.sum(scores**2, axis=0))  # orthonormal directions: variances add up
+        vaf = captured / total if total > 0 else np.ones(n)
+        return cls(
+            pca_mean=mean,
+            pca_components=np.ascontiguousarray(components),
+            ica_mean=ica_mean,
+            ica_mixing=np.linalg.inv(unmixing),
+            ica_unmixing=unmixing,
+            source_min=sources.min(axis=0),
+            source_max=sources.max(axis=0),
+            vaf=vaf,
+            space=space,
+            decoding=Decoding.INVERSE if space is Space.ACTIVATION else Decoding.DIRECT,
+            info={"random": True, "seed": int(seed), "frames": int(data.shape[0]),
+                  "synergy_indices": list(range(n))},
+        )  # fmt: skip
+
     # ------------------------------------------------------------------ shapes
     @property
     def n_synergies(self) -> int:

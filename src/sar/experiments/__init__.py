@@ -12,7 +12,10 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (REORIENT, LOCOMOTION)}
 def get_recipe(name: str) -> Recipe:
     """The recipe called ``name``; unknown names are refused with the list of valid ones."""
     if name not in RECIPES:
-        raise ValueError(f"unknown experiment {name!r}; choose one of {', '.join(RECIPES)}")
+        from sar.experiments.ablations import ABLATIONS
+
+        valid = ", ".join([*RECIPES, *ABLATIONS])
+        raise ValueError(f"unknown experiment {name!r}; choose one of {valid}")
     return RECIPES[name]
 
 

@@ -182,10 +182,13 @@ class EvalPhase:
     env_ids: tuple[str, ...]
     episodes: int
     seed: int
+    phi: float | None = None
+    """SAR-RL only: evaluate with this blend weight instead of the trained one (``<env>.phi-<phi>.json``)."""
 
     @property
     def key(self) -> Path:
-        return Path(self.run_dir) / "eval"
+        folder = Path(self.run_dir) / "eval"
+        return folder if self.phi is None else folder / f"phi-{self.phi:g}"
 
     def output(self, env_id: str) -> Path:
         return self.key / f"{env_id}.json"
@@ -207,14 +210,17 @@ class EvalPhase:
         return 0
 
     def describe(self) -> str:
-        return f"evaluate on {', '.join(self.env_ids)}, {self.episodes} episodes each"
+        at = "" if self.phi is None else f" at phi {self.phi:g}"
+        return f"evaluate on {', '.join(self.env_ids)}{at}, {self.episodes} episodes each"
 
     def run(self) -> None:
         from sar.runs import evaluate_run
 
         for env_id in self.env_ids:
             if not self.output(env_id).is_file():
-                evaluate_run(self.run_dir, env_id, self.episodes, self.seed, output=self.output(env_id))
+                evaluate_run(
+                    self.run_dir, env_id, self.episodes, self.seed, output=self.output(env_id), phi=self.phi
+                )
 
 
 Phase = TrainPhase | SynergyPhase | EvalPhase

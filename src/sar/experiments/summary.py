@@ -16,6 +16,7 @@ from sar.train import Method, TrainConfig
 COLUMNS = (
     "seed",
     "method",
+    "variant",
     "trained_on",
     "samples_total",
     "wall_clock_h_total",
@@ -62,7 +63,7 @@ def summarize(phases: Sequence[Phase]) -> list[dict[str, Any]]:
     runs = {p.key: p for p in phases if isinstance(p, TrainPhase)}
     rows = []
     for phase in phases:
-        if not isinstance(phase, EvalPhase):
+        if not isinstance(phase, EvalPhase) or phase.phi is not None:  # post hoc phi: not the run's score
             continue
         for env in phase.env_ids:
             if not phase.output(env).is_file():
@@ -95,6 +96,7 @@ def eval_row(
     return {
         "seed": config.seed,
         "method": config.method.value,
+        "variant": variant_of(run_dir),
         "trained_on": config.env_id,
         "samples_total": samples,
         "wall_clock_h_total": None if clock is None else round(clock / 3600, 2),
@@ -106,6 +108,12 @@ def eval_row(
         "distance_m": round(result.mean_distance, 3),
         "return": round(result.mean_return, 2),
     }
+
+
+def variant_of(run_dir: Path) -> str:
+    """'phi/phi-0.2' for an ablation run (``.../ablations/phi/phi-0.2``), '' for the experiment's own."""
+    parts = Path(run_dir).parts
+    return "/".join(parts[parts.index("ablations") + 1 :]) if "ablations" in parts else ""
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> Path:
@@ -122,11 +130,11 @@ def format_table(rows: Sequence[dict[str, Any]], metric: str = "success_any") ->
     if not rows:
         return "(no evaluations yet)"
     envs = list(dict.fromkeys(r["eval_env"] for r in rows))
-    keys = list(dict.fromkeys((r["seed"], r["method"], r["trained_on"]) for r in rows))
+    keys = list(dict.fromkeys((r["seed"], _name(r), r["trained_on"]) for r in rows))
     head = ["seed", "method", "trained on", "samples", "hours", *[task_for_env(e).name for e in envs]]
     lines = [head]
     for seed, method, trained_on in keys:
-        mine = [r for r in rows if (r["seed"], r["method"], r["trained_on"]) == (seed, method, trained_on)]
+        mine = [r for r in rows if (r["seed"], _name(r), r["trained_on"]) == (seed, method, trained_on)]
         by_env = {r["eval_env"]: r[metric] for r in mine}
         hours = mine[0]["wall_clock_h_total"]
         lines.append(
@@ -141,3 +149,7 @@ def format_table(rows: Sequence[dict[str, Any]], metric: str = "success_any") ->
         )
     widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
     return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)) for line in lines)
+
+
+def _name(row: dict[str, Any]) -> str:
+    return f"{row['method']} {row['variant']}" if row.get("variant") else row["method"]

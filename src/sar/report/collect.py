@@ -16,7 +16,7 @@ from typing import Any
 
 from sar.evaluate import EvalResult
 from sar.experiments import RECIPES
-from sar.experiments.summary import eval_row
+from sar.experiments.summary import eval_row, variant_of
 from sar.train import Method, TrainConfig, read_table
 
 SEED_DIR = re.compile(r"^seed(\d+)$")
@@ -31,7 +31,7 @@ class RunRecord:
     path: Path
     config: TrainConfig
     role: str
-    """'play', 'target' (the recipe's train env) or 'transfer'."""
+    """'play', 'target' (the recipe's train env), 'transfer' or 'ablation'."""
     play_steps: int
     """Samples of the play run before it (SAR-RL, RL+Curr), else 0: curves are offset by it."""
     curve: list[dict[str, str]]
@@ -39,6 +39,13 @@ class RunRecord:
     evals: dict[str, EvalResult]
     """Final evaluations by env id (eval/<env>.json)."""
     done: bool
+    posthoc: dict[float, dict[str, EvalResult]] = field(default_factory=dict)
+    """SAR-RL evaluated with another phi (eval/phi-<x>/<env>.json), by phi."""
+
+    @property
+    def variant(self) -> str:
+        """'phi/phi-0.2' for an ablation run, '' otherwise."""
+        return variant_of(self.path)
 
     @property
     def method(self) -> str:
@@ -112,12 +119,17 @@ def read_experiment(root: Path) -> Experiment:
 def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
     config = TrainConfig.load(path / "config.yaml")
     parts = path.relative_to(seed_dir).parts
-    role = "play" if config.method is Method.PLAY else ("transfer" if parts[0] == "transfer" else "target")
+    roles = {"transfer": "transfer", "ablations": "ablation"}
+    role = "play" if config.method is Method.PLAY else roles.get(parts[0], "target")
     before = play_steps if config.method in (Method.SAR, Method.CURR) else 0
     evals = {p.stem: EvalResult.load(p) for p in sorted((path / "eval").glob("*.json"))}
-    return RunRecord(
-        path, config, role, before, read_table(path / "evals.csv"), evals, (path / "done.json").is_file()
-    )
+    posthoc = {
+        float(d.name.removeprefix("phi-")): {p.stem: EvalResult.load(p) for p in sorted(d.glob("*.json"))}
+        for d in sorted((path / "eval").glob("phi-*"))
+        if d.is_dir()
+    }
+    done = (path / "done.json").is_file()
+    return RunRecord(path, config, role, before, read_table(path / "evals.csv"), evals, done, posthoc)
 
 
 def _rows(run: RunRecord, seed_dir: Path) -> list[dict[str, Any]]:

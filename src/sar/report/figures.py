@@ -7,6 +7,7 @@ shows; bands and error bars are 95% bootstrap intervals over seeds (:mod:`sar.re
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +44,7 @@ class Missing:
     why: str
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -52,20 +53,20 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Any, path: Path) -> Path:
+def save_figure(fig: Any, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     fig.savefig(path.with_suffix(".svg"))
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
-def _seeds(n: int) -> str:
+def seeds_text(n: int) -> str:
     return f"{n} seed{'s' if n != 1 else ''}"
 
 
-def _metric_label(metric: Metric, source: str) -> tuple[str, str]:
+def metric_label(metric: Metric, source: str) -> tuple[str, str]:
     """(eval column, axis label) of a task's headline metric in evals.csv or metrics.csv."""
     if metric is Metric.SUCCESS:
         return (f"{source}/success_any", "success rate (solved at any step)")
@@ -77,7 +78,7 @@ def _metric_label(metric: Metric, source: str) -> tuple[str, str]:
 def _curve(run: RunRecord, metric: Metric) -> tuple[np.ndarray, np.ndarray, str] | None:
     """(samples from play's start, metric, source) of one run: its evaluations, else its training episodes."""
     for source, rows in (("eval", run.curve), ("train", _metrics(run))):
-        column, _ = _metric_label(metric, source)
+        column, _ = metric_label(metric, source)
         points = [(float(r["step"]), float(r[column])) for r in rows if r.get(column) not in (None, "")]
         if len(points) >= 2:
             x, y = np.array(points).T
@@ -101,7 +102,7 @@ def _on_grid(curves: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[np.ndarr
 
 def learning_curves(experiment: Experiment, env_id: str, runs: list[RunRecord], path: Path) -> Figure:
     """Mean and 95% band over seeds per method, against samples counted from the start of play."""
-    plt = _pyplot()
+    plt = pyplot()
     metric = task_for_env(env_id).metric
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     sources, seeds = set(), 0
@@ -114,13 +115,13 @@ def learning_curves(experiment: Experiment, env_id: str, runs: list[RunRecord], 
         pairs = [(x, y) for x, y, _ in curves]
         x, mean, lo, hi = curve_band(pairs if same_steps else _on_grid(pairs))
         seeds = max(seeds, len(curves))
-        label = f"{LABELS[method]} ({_seeds(len(curves))})"
+        label = f"{LABELS[method]} ({seeds_text(len(curves))})"
         ax.plot(x / 1e3, mean, color=COLOURS[method], label=label, marker="." if same_steps else None)
         if len(curves) > 1:
             ax.fill_between(x / 1e3, lo, hi, color=COLOURS[method], alpha=0.2, lw=0)
     source = "evaluations during training" if sources == {"eval"} else "training episodes (last 100)"
     ax.set_xlabel("samples counted from the start of play (thousands)")
-    ax.set_ylabel(_metric_label(metric, "eval")[1])
+    ax.set_ylabel(metric_label(metric, "eval")[1])
     if metric is Metric.SUCCESS:
         ax.set_ylim(0, 1)
     ax.set_title(f"{task_for_env(env_id).name}: {source}", fontsize=10)
@@ -130,44 +131,58 @@ def learning_curves(experiment: Experiment, env_id: str, runs: list[RunRecord], 
         f"Learning curves on {env_id} ({source}); mean over seeds, band: 95% bootstrap interval "
         f"(shown with 2+ seeds). SAR-RL and RL+Curr start after their play run's samples."
     )
-    return Figure(f"curves-{env_id}", f"Learning curves, {env_id}", _save(fig, path), caption)
+    return Figure(f"curves-{env_id}", f"Learning curves, {env_id}", save_figure(fig, path), caption)
 
 
-def score_bars(experiment: Experiment, runs: list[RunRecord], path: Path, *, title: str, key: str) -> Figure:
-    """Final score per evaluation env and method: mean over seeds with 95% bootstrap error bars."""
-    plt = _pyplot()
-    envs = list(dict.fromkeys(env for r in runs for env in r.evals))
+Series = tuple[str, str, list[dict[str, float]]]
+"""(label, colour, one {eval env: score} per seed)."""
+
+
+def bars(series: list[Series], envs: list[str], path: Path, *, title: str, key: str) -> Figure:
+    """Grouped bars: eval envs as groups, one bar per series, mean over seeds with 95% bootstrap errors."""
+    plt = pyplot()
     metric = task_for_env(envs[0]).metric
-    methods = [m for m in ORDER if any(r.method == m for r in runs)]
-    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(envs), 4))
-    width = 0.8 / max(len(methods), 1)
+    fig, ax = plt.subplots(figsize=(2.2 + 1.5 * len(envs) + 0.3 * len(series), 4))
+    width = 0.8 / max(len(series), 1)
     n_max = 0
-    for i, method in enumerate(methods):
-        estimates = []
-        for env in envs:
-            values = [r.evals[env].headline() for r in runs if r.method == method and env in r.evals]
-            estimates.append(bootstrap_mean(values) if values else None)
-        xs = np.arange(len(envs)) + (i - (len(methods) - 1) / 2) * width
+    for i, (label, colour, per_seed) in enumerate(series):
+        estimates = [bootstrap_mean(v) if (v := [d[e] for d in per_seed if e in d]) else None for e in envs]
+        xs = np.arange(len(envs)) + (i - (len(series) - 1) / 2) * width
         heights = [e.value if e else np.nan for e in estimates]
         errors = np.array([[e.value - e.lo, e.hi - e.value] if e else [0, 0] for e in estimates]).T
         n = max((e.n for e in estimates if e), default=0)
         n_max = max(n_max, n)
-        ax.bar(xs, heights, width, yerr=errors if n > 1 else None, capsize=3, color=COLOURS[method],
-               label=f"{LABELS[method]} ({_seeds(n)})")  # fmt: skip
+        ax.bar(xs, heights, width, yerr=errors if n > 1 else None, capsize=3, color=colour,
+               label=f"{label} ({seeds_text(n)})")  # fmt: skip
     ax.set_xticks(np.arange(len(envs)), [task_for_env(e).name for e in envs])
-    ax.set_ylabel(_metric_label(metric, "eval")[1])
+    ax.set_ylabel(metric_label(metric, "eval")[1])
     if metric is Metric.SUCCESS:
         ax.set_ylim(0, 1)
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8)
-    caption = f"{title}: mean over {_seeds(n_max)} per method; error bars: 95% bootstrap interval (2+ seeds)."
-    return Figure(key, title, _save(fig, path), caption)
+    caption = f"{title}: mean over {seeds_text(n_max)} each; error bars: 95% bootstrap interval (2+ seeds)."
+    return Figure(key, title, save_figure(fig, path), caption)
+
+
+def scores_of(runs: list[RunRecord]) -> list[dict[str, float]]:
+    return [{env: result.headline() for env, result in r.evals.items()} for r in runs]
+
+
+def score_bars(experiment: Experiment, runs: list[RunRecord], path: Path, *, title: str, key: str) -> Figure:
+    """Final score per evaluation env and method: mean over seeds with 95% bootstrap error bars."""
+    envs = list(dict.fromkeys(env for r in runs for env in r.evals))
+    series = [
+        (LABELS[m], COLOURS[m], scores_of([r for r in runs if r.method == m]))
+        for m in ORDER
+        if any(r.method == m for r in runs)
+    ]
+    return bars(series, envs, path, title=title, key=key)
 
 
 def vaf_curve(experiment: Experiment, path: Path) -> Figure:
     """Cumulative variance of the play activations explained by k synergies, per seed (appendix figure)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4))
     chosen = set()
     for seed, fit in sorted(experiment.fits.items()):
@@ -184,16 +199,16 @@ def vaf_curve(experiment: Experiment, path: Path) -> Figure:
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"VAF of the play activations ({_seeds(len(experiment.fits))})", fontsize=10)
+    ax.set_title(f"VAF of the play activations ({seeds_text(len(experiment.fits))})", fontsize=10)
     caption = "Proportion of variance of the play policy's muscle activations explained by k PCA synergies."
-    return Figure("vaf", "Number of synergies: VAF", _save(fig, path), caption)
+    return Figure("vaf", "Number of synergies: VAF", save_figure(fig, path), caption)
 
 
 def aggregate_scores(
     experiment: Experiment, runs: list[RunRecord], path: Path
 ) -> tuple[Figure, list[dict[str, str]]]:
     """rliable: interquartile mean over runs and eval envs per method, and P(SAR-RL > baseline)."""
-    plt = _pyplot()
+    plt = pyplot()
     envs = sorted({env for r in runs for env in r.evals})
     scores = {}
     for method in ORDER:
@@ -226,10 +241,10 @@ def aggregate_scores(
     axes[1].set_xlim(0, 1)
     axes[1].set_xlabel("probability of improvement")
     n = min((e.n for e in estimates.values()), default=0)
-    fig.suptitle(f"rliable aggregates over {len(envs)} eval envs, {_seeds(n)} per method; 95% stratified "
+    fig.suptitle(f"rliable aggregates over {len(envs)} eval envs, {seeds_text(n)} per method; 95% stratified "
                  "bootstrap intervals", fontsize=10)  # fmt: skip
     caption = "IQM and probability of improvement (rliable); with one seed the intervals collapse to points."
-    return Figure("aggregate", "Aggregate scores (rliable)", _save(fig, path), caption), table
+    return Figure("aggregate", "Aggregate scores (rliable)", save_figure(fig, path), caption), table
 
 
 def all_figures(
@@ -247,8 +262,9 @@ def all_figures(
         return make()
 
     targets = experiment.runs_of("target")
-    for env_id in sorted({r.config.env_id for r in experiment.runs if r.role != "play"}):
-        runs = [r for r in experiment.runs if r.config.env_id == env_id and r.role != "play"]
+    compared = [r for r in experiment.runs if r.role in ("target", "transfer")]  # not play, not ablations
+    for env_id in sorted({r.config.env_id for r in compared}):
+        runs = [r for r in compared if r.config.env_id == env_id]
         logged = any(len(_metrics(r)) >= 2 or len(r.curve) >= 2 for r in runs)
         fig = attempt(
             f"curves-{env_id}", f"Learning curves, {env_id}",
@@ -284,6 +300,21 @@ def all_figures(
     )  # fmt: skip
     if fig:
         figures.append(fig)
+    seed_dirs = sorted({r.path.parent for r in experiment.runs_of("play")})
+    poses = [p for d in seed_dirs for p in sorted((d / "synergies").glob("poses*.png"))]
+    for i, image in enumerate(poses):
+        target = out / f"poses-{i}.png"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(image, target)
+        where = image.relative_to(experiment.root)
+        caption = f"{where}: the body held at decode(z) with one synergy swept (sar poses)."
+        figures.append(Figure(f"poses-{i}", "What each synergy does", target, caption))
+    if experiment.fits and not poses:
+        basis = (seed_dirs[0] if seed_dirs else experiment.root / "seed0") / "synergies"
+        how = f"`sar poses {basis}/synergies.npz --task <play env> -o {basis}/poses.png`"
+        missing.append(
+            Missing("poses", "What each synergy does", f"no synergies/poses.png; make it with {how}")
+        )
     result = attempt(
         "aggregate", "Aggregate scores (rliable)",
         lambda: aggregate_scores(experiment, evaluated, out / "aggregate.png"),

@@ -13,15 +13,15 @@ from typing import Any
 import jinja2
 
 from sar import __version__
+from sar.report.ablations import ablation_figures
 from sar.report.collect import Experiment, find_experiments
-from sar.report.figures import LABELS, Figure, Missing, all_figures
+from sar.report.figures import LABELS, Figure, Missing, all_figures, seeds_text
 from sar.tasks import Metric, task_for_env
 
 NOT_YET = (
-    ("ablations", "Ablations (phi proactive and post hoc, N first vs last, random representation, decoding)",
-     "no ablation runs under this folder"),
     ("contributions", "Synergy contributions over training", "no per-checkpoint contribution analysis found"),
-    ("videos", "Rollout videos", "no rollout videos found (videos/*.mp4 or *.webm in the experiment folder)"),
+    ("videos", "Rollout videos",
+     "no .mp4 / .webm under the experiment folder; make one: `sar video SEED/sar -o SEED/sar/videos/x.mp4`"),
 )  # fmt: skip
 """Pieces the paper has that a report may lack; listed as missing unless their files are present."""
 
@@ -67,13 +67,16 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
     )
     head = ["seed", "method", "trained on", "samples", "hours", *[task_for_env(v).name for v in envs]]
     table = [head]
-    keys = list(dict.fromkeys((r["seed"], r["method"], r["trained_on"]) for r in e.rows))
-    for seed, method, trained in sorted(keys, key=lambda k: (k[2], k[1], k[0])):
-        mine = [r for r in e.rows if (r["seed"], r["method"], r["trained_on"]) == (seed, method, trained)]
+    keys = list(dict.fromkeys((r["seed"], r["method"], r["trained_on"], r["variant"]) for r in e.rows))
+    rank = {m: i for i, m in enumerate(("sar", "curr", "e2e"))}
+    for key in sorted(keys, key=lambda k: (k[3], k[2], rank.get(k[1], 9), k[0])):
+        seed, method, trained, variant = key
+        mine = [r for r in e.rows if (r["seed"], r["method"], r["trained_on"], r["variant"]) == key]
         by_env = {r["eval_env"]: r[column] for r in mine}
         hours = mine[0]["wall_clock_h_total"]
         table.append([
-            str(seed), LABELS.get(method, method), task_for_env(trained).name,
+            str(seed), LABELS.get(method, method) + (f" ({variant})" if variant else ""),
+            task_for_env(trained).name,
             f"{mine[0]['samples_total']:,}",
             "-" if hours is None else f"{hours:.2f}",
             *[f"{by_env[v]:.3f}" if v in by_env else "-" for v in envs],
@@ -116,12 +119,14 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     sections = []
     for index, e in enumerate(experiments):
         figures, missing, stats = all_figures(e, out / f"e{index}")
+        more, not_run = ablation_figures(e, out / f"e{index}")
+        figures, missing = figures + more, missing + not_run
         videos = _videos(e, out, index)
         extra = [Missing(k, t, w) for k, t, w in NOT_YET if not (k == "videos" and videos)]
         table, note = _table(e)
         cmd, recorded = _command(e)
         sections.append({
-            "name": e.name, "anchor": f"e{index}", "root": str(e.root), "seeds": f"{len(e.seeds)} seed(s)",
+            "name": e.name, "anchor": f"e{index}", "root": str(e.root), "seeds": seeds_text(len(e.seeds)),
             "command": cmd, "recorded": recorded, "table": table, "metric_note": note, "stats": stats,
             "figures": [_figure(f, out) for f in figures], "videos": videos, "missing": missing + extra,
             "runs": [
@@ -145,4 +150,5 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
 
 def _figure(f: Figure, out: Path) -> dict[str, str]:
     src = f.path.relative_to(out)
-    return {"src": str(src), "svg": str(src.with_suffix(".svg")), "title": f.title, "caption": f.caption}
+    svg = str(src.with_suffix(".svg")) if f.path.with_suffix(".svg").is_file() else ""
+    return {"src": str(src), "svg": svg, "title": f.title, "caption": f.caption}
