@@ -221,6 +221,30 @@ def test_evaluations_during_training_and_wall_clock_columns(tmp_path):
     assert done["eval_s"] > 0 and done["wall_clock_s"] > times[-1] - 1e-6
 
 
+@pytest.mark.myosuite
+def test_sar_runs_record_synergy_contributions_for_the_report(tmp_path):
+    import csv
+    from pathlib import Path
+
+    from sar.report.collect import find_experiments
+    from sar.report.figures import all_figures
+    from sar.train import train
+
+    basis = Path(__file__).parent.parent / "docs/results/reorient-quick/seed0/synergies/synergies.npz"
+    cfg = TrainConfig("myoHandReorient8-v0", 300, method="sar", synergies=str(basis), agent=TINY,
+                      eval_every=150, eval_episodes=1)  # fmt: skip
+    run = train(cfg, tmp_path / "exp" / "seed0" / "sar")
+    with (run / "contributions.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == [0, 150, 300]
+    shares = [[float(v) for k, v in r.items() if k != "step"] for r in rows]
+    assert all(len(s) == 20 and abs(sum(s) - 1) < 1e-3 and min(s) >= 0 for s in shares)
+    (experiment,) = find_experiments(tmp_path)
+    figures, _, _ = all_figures(experiment, tmp_path / "report")
+    assert "contributions" in {f.key for f in figures}
+    assert (tmp_path / "report" / "contributions.png").stat().st_size > 5_000
+
+
 def test_metrics_of_an_older_run_keep_their_header(tmp_path):
     from sar.train import METRICS_COLUMNS, _append_csv
 

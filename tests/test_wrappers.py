@@ -133,3 +133,17 @@ def test_wrapper_pickles(basis):
     a = np.random.default_rng(0).uniform(-1, 1, env.action_space.shape)
     np.testing.assert_array_equal(clone.action(a), env.action(a))
     assert clone.phi == 0.66
+
+
+def test_usage_is_the_mean_absolute_synergy_action_since_the_last_call(basis):
+    env = SynergyActionWrapper(EchoEnv(0.0, 1.0), basis, phi=1.0)
+    assert env.take_usage() is None  # nothing stepped yet
+    env.reset()
+    n = basis.n_synergies
+    first, second = np.full(n, 0.5), -np.full(n, 0.25)
+    first[0], second[0] = 2.0, 0.0  # clipped to 1 like the action itself
+    env.step(first.astype(np.float32))
+    env.step(second.astype(np.float32))
+    expected = (np.minimum(np.abs(first), 1.0) + np.abs(second)) / 2
+    np.testing.assert_allclose(env.take_usage(), expected, atol=1e-6)
+    assert env.take_usage() is None  # reset by the call

@@ -205,6 +205,8 @@ class _Stop:
 
 
 METRICS_COLUMNS = ("step", "episodes", "train/return", "train/success_any", "train/sps", "time/train_s")
+CONTRIBUTIONS = "contributions.csv"
+"""SAR-RL runs with evaluations during training: per evaluation, each synergy's share of mean |a_N|."""
 EVAL_COLUMNS = (
     "step",
     "time/train_s",
@@ -253,7 +255,7 @@ class _Evaluator:
     training envs, with the training normaliser frozen: the learning curves of the paper's figures."""
 
     def __init__(self, run_dir: Path, config: TrainConfig, agent: Agent, clock: _Clock) -> None:
-        self.config, self.agent, self.clock = config, agent, clock
+        self.config, self.agent, self.clock, self.run_dir = config, agent, clock, run_dir
         rows = read_table(run_dir / "evals.csv")
         self.last = int(rows[-1]["step"]) if rows else -1
         metric = task_for_env(config.env_id).metric
@@ -274,6 +276,9 @@ class _Evaluator:
         if self.env is None:
             self.env = _env_factory(self.config, _check_sar_basis(self.config), rank=10_000)()
         start = time.monotonic()
+        wrapper = _synergy_wrapper(self.env)
+        if wrapper is not None:
+            wrapper.take_usage()
         result = evaluate(
             self.agent.policy(deterministic=True),
             self.env,
@@ -281,6 +286,8 @@ class _Evaluator:
             seed=10_000 + self.config.seed,
         )
         self.clock.eval_s += time.monotonic() - start
+        if wrapper is not None:
+            self._write_usage(step, wrapper.take_usage())
         summary = result.summary()
         self.writer.writerow({"step": step, "time/train_s": round(self.clock.training(), 2), **summary})
         self.file.flush()
@@ -290,10 +297,30 @@ class _Evaluator:
         self.last = step
         self.latest = float(summary[self.key])
 
+    def _write_usage(self, step: int, usage: np.ndarray | None) -> None:
+        """contributions.csv: each synergy's share of the mean |a_N| over this evaluation's steps."""
+        if usage is None:
+            return
+        share = usage / usage.sum() if usage.sum() > 0 else usage
+        path = self.run_dir / CONTRIBUTIONS
+        new = not path.is_file()
+        with path.open("a") as f:
+            if new:
+                f.write(",".join(["step", *[f"synergy_{k + 1}" for k in range(share.size)]]) + "\n")
+            f.write(",".join([str(step), *[f"{v:.5f}" for v in share]]) + "\n")
+
     def close(self) -> None:
         self.file.close()
         if self.env is not None:
             self.env.close()
+
+
+def _synergy_wrapper(env: Any) -> SynergyActionWrapper | None:
+    while env is not None:
+        if isinstance(env, SynergyActionWrapper):
+            return env
+        env = getattr(env, "env", None)
+    return None
 
 
 def _clock_before(run_dir: Path) -> _Clock:
@@ -588,7 +615,7 @@ def _exclusive(run_dir: Path) -> Iterator[None]:
 def _discard_records(run_dir: Path) -> None:
     """A start from scratch in a directory whose earlier attempt died before its first checkpoint: that
     attempt's rows and TensorBoard events describe a policy that no longer exists."""
-    for table in ("metrics.csv", "evals.csv"):
+    for table in ("metrics.csv", "evals.csv", CONTRIBUTIONS):
         (run_dir / table).unlink(missing_ok=True)
     if (run_dir / "tb").is_dir():
         shutil.rmtree(run_dir / "tb")
@@ -622,7 +649,7 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
         _restore_rng_state(agent, ckpt / "rng.pkl")
         step = int(agent.model.num_timesteps)
         venv.seed(config.seed + step)  # loading reseeded the envs with the run's seed: don't replay episodes
-        for table in ("metrics.csv", "evals.csv"):
+        for table in ("metrics.csv", "evals.csv", CONTRIBUTIONS):
             _drop_metrics_after(run_dir / table, step)
     elif config.method is Method.CURR:
         source = Path(config.init_from) / "final"  # type: ignore[arg-type]

@@ -102,6 +102,14 @@ class SynergyActionWrapper(gym.ActionWrapper):
         )
         n, o = basis.n_synergies, space.shape[0]
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n + o if self.task_specific else n,), np.float32)
+        self._usage, self._usage_steps = np.zeros(n), 0
+
+    def take_usage(self) -> np.ndarray | None:
+        """Mean |a_N| per synergy over the steps since the last call (None if none), and reset: how much
+        the policy uses each synergy (paper, figure "Relative contribution of synergies")."""
+        usage = self._usage / self._usage_steps if self._usage_steps else None
+        self._usage, self._usage_steps = np.zeros(self.basis.n_synergies), 0
+        return usage
 
     @property
     def phi(self) -> float:
@@ -130,6 +138,8 @@ class SynergyActionWrapper(gym.ActionWrapper):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}; got {a.shape}")
         n = self.basis.n_synergies
+        self._usage += np.abs(np.clip(a[:n], -1.0, 1.0))
+        self._usage_steps += 1
         sar = self.synergy_action(a[:n])
         if self.task_specific:
             out = blend(sar, np.clip(a[n:], -1.0, 1.0), self._phi, self.low, self.high)

@@ -17,7 +17,7 @@ from typing import Any
 from sar.evaluate import EvalResult
 from sar.experiments import RECIPES
 from sar.experiments.summary import eval_row, variant_of
-from sar.train import Method, TrainConfig, read_table
+from sar.train import CONTRIBUTIONS, Method, TrainConfig, read_table
 
 SEED_DIR = re.compile(r"^seed(\d+)$")
 EXPERIMENT_FILE = "experiment.json"
@@ -41,6 +41,8 @@ class RunRecord:
     done: bool
     posthoc: dict[float, dict[str, EvalResult]] = field(default_factory=dict)
     """SAR-RL evaluated with another phi (eval/phi-<x>/<env>.json), by phi."""
+    contributions: list[dict[str, str]] = field(default_factory=list)
+    """SAR-RL: each synergy's share of mean |a_N| per evaluation during training (contributions.csv)."""
 
     @property
     def variant(self) -> str:
@@ -129,7 +131,8 @@ def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
         if d.is_dir()
     }
     done = (path / "done.json").is_file()
-    return RunRecord(path, config, role, before, read_table(path / "evals.csv"), evals, done, posthoc)
+    curve, shares = read_table(path / "evals.csv"), read_table(path / CONTRIBUTIONS)
+    return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares)
 
 
 def _rows(run: RunRecord, seed_dir: Path) -> list[dict[str, Any]]:

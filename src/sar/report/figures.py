@@ -180,6 +180,37 @@ def score_bars(experiment: Experiment, runs: list[RunRecord], path: Path, *, tit
     return bars(series, envs, path, title=title, key=key)
 
 
+def contributions(runs: list[RunRecord], path: Path) -> Figure:
+    """Heat map: each synergy's share of the mean |a_N| at each evaluation, averaged over seeds (paper,
+    figure "Relative contribution of synergies over 100 object training")."""
+    plt = pyplot()
+    steps = set.intersection(*[{int(r["step"]) for r in run.contributions} for run in runs])
+    xs = sorted(steps)
+    columns = [k for k in runs[0].contributions[0] if k != "step"]
+    table = np.mean(
+        [
+            [[float(r[k]) for k in columns] for r in run.contributions if int(r["step"]) in steps]
+            for run in runs
+        ],
+        axis=0,
+    ).T  # synergies x evaluations
+    fig, ax = plt.subplots(figsize=(7, 0.22 * len(columns) + 1.6))
+    image = ax.imshow(table, aspect="auto", cmap="viridis", interpolation="nearest")
+    ticks = np.linspace(0, len(xs) - 1, min(len(xs), 8)).round().astype(int)
+    ax.set_xticks(ticks, [f"{(xs[i] + runs[0].play_steps) / 1e3:.0f}k" for i in ticks])
+    ax.set_yticks(range(len(columns)), [c.removeprefix("synergy_") for c in columns], fontsize=7)
+    ax.set_xlabel("samples counted from the start of play")
+    ax.set_ylabel("synergy")
+    fig.colorbar(image, ax=ax, label="share of mean |a_N|")
+    ax.set_title(f"Relative contribution of synergies, SAR-RL on {runs[0].config.env_id} "
+                 f"({seeds_text(len(runs))})", fontsize=10)  # fmt: skip
+    caption = (
+        "Each synergy's share of the policy's mean absolute synergistic action over the evaluation "
+        "rollouts during training (columns sum to 1); mean over seeds."
+    )
+    return Figure("contributions", "Synergy contributions over training", save_figure(fig, path), caption)
+
+
 def vaf_curve(experiment: Experiment, path: Path) -> Figure:
     """Cumulative variance of the play activations explained by k synergies, per seed (appendix figure)."""
     plt = pyplot()
@@ -297,6 +328,15 @@ def all_figures(
     fig = attempt(
         "vaf", "Number of synergies: VAF", lambda: vaf_curve(experiment, out / "vaf.png"),
         None if experiment.fits else "no synergies/fit.json (SAR-RL not run, or its fit not done)",
+    )  # fmt: skip
+    if fig:
+        figures.append(fig)
+    used = [r for r in targets if r.method == "sar" and r.contributions]
+    fig = attempt(
+        "contributions", "Synergy contributions over training",
+        lambda: contributions(used, out / "contributions.png"),
+        None if used else "no SAR-RL run with evaluations during training (contributions.csv; the preset's "
+        "curve_every, or --eval-every)",
     )  # fmt: skip
     if fig:
         figures.append(fig)

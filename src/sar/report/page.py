@@ -19,7 +19,6 @@ from sar.report.figures import LABELS, Figure, Missing, all_figures, seeds_text
 from sar.tasks import Metric, task_for_env
 
 NOT_YET = (
-    ("contributions", "Synergy contributions over training", "no per-checkpoint contribution analysis found"),
     ("videos", "Rollout videos",
      "no .mp4 / .webm under the experiment folder; make one: `sar video SEED/sar -o SEED/sar/videos/x.mp4`"),
 )  # fmt: skip
