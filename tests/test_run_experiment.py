@@ -174,3 +174,9 @@ def test_locomotion_smoke_trains_sar_and_transfers_to_each_terrain(tmp_path):
     zero_shot = json.loads((seed / "sar" / "eval" / "myoLegRoughTerrainWalk-v0.json").read_text())
     assert zero_shot["env_id"] == "myoLegRoughTerrainWalk-v0"
     assert "walk-rough" in done.stdout
+    report = _sar("report", str(tmp_path), "-o", str(tmp_path / "report"), timeout=300)
+    assert report.returncode == 0, report.stderr[-3000:]
+    html = (tmp_path / "report" / "index.html").read_text()
+    assert "locomotion / smoke" in html and "distance walked" in html
+    for name in ("zero-shot", "transfer", "vaf"):  # distance per terrain: zero-shot and few-shot
+        assert (tmp_path / "report" / "e0" / f"{name}.png").is_file(), name

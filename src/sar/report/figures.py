@@ -287,59 +287,52 @@ def all_figures(
     stats: list[dict[str, str]] = []
 
     def attempt(key: str, title: str, make: Callable[[], Any], why_not: str | None) -> Any:
+        """The figure ``make`` draws (kept in ``figures``), or ``why_not`` as a missing piece."""
         if why_not:
             missing.append(Missing(key, title, why_not))
             return None
-        return make()
+        made = make()
+        figures.append(made[0] if isinstance(made, tuple) else made)
+        return made
 
     targets = experiment.runs_of("target")
     compared = [r for r in experiment.runs if r.role in ("target", "transfer")]  # not play, not ablations
     for env_id in sorted({r.config.env_id for r in compared}):
         runs = [r for r in compared if r.config.env_id == env_id]
         logged = any(len(_metrics(r)) >= 2 or len(r.curve) >= 2 for r in runs)
-        fig = attempt(
+        attempt(
             f"curves-{env_id}", f"Learning curves, {env_id}",
             lambda env_id=env_id, runs=runs: learning_curves(
                 experiment, env_id, runs, out / f"curves-{env_id}.png"
             ),
             None if logged else "no run logged 2+ rows of metrics yet",
         )  # fmt: skip
-        if fig:
-            figures.append(fig)
     evaluated = [r for r in targets if r.evals]
-    fig = attempt(
+    attempt(
         "zero-shot", "Final and zero-shot scores",
         lambda: score_bars(experiment, evaluated, out / "zero-shot.png",
                            title="Trained env and zero-shot envs", key="zero-shot"),
         None if evaluated else "no target-task run has been evaluated yet (eval/<env>.json)",
     )  # fmt: skip
-    if fig:
-        figures.append(fig)
     transfers = [r for r in experiment.runs_of("transfer") if r.evals]
     if experiment.runs_of("transfer") or experiment.recipe == "locomotion":
-        fig = attempt(
+        attempt(
             "transfer", "Few-shot transfer per env",
             lambda: score_bars(experiment, transfers, out / "transfer.png",
                                title="Few-shot transfer (per terrain / object set)", key="transfer"),
             None if transfers else "no transfer run has been evaluated yet",
         )  # fmt: skip
-        if fig:
-            figures.append(fig)
-    fig = attempt(
+    attempt(
         "vaf", "Number of synergies: VAF", lambda: vaf_curve(experiment, out / "vaf.png"),
         None if experiment.fits else "no synergies/fit.json (SAR-RL not run, or its fit not done)",
     )  # fmt: skip
-    if fig:
-        figures.append(fig)
     used = [r for r in targets if r.method == "sar" and r.contributions]
-    fig = attempt(
+    attempt(
         "contributions", "Synergy contributions over training",
         lambda: contributions(used, out / "contributions.png"),
         None if used else "no SAR-RL run with evaluations during training (contributions.csv; the preset's "
         "curve_every, or --eval-every)",
     )  # fmt: skip
-    if fig:
-        figures.append(fig)
     seed_dirs = sorted({r.path.parent for r in experiment.runs_of("play")})
     poses = [p for d in seed_dirs for p in sorted((d / "synergies").glob("poses*.png"))]
     for i, image in enumerate(poses):
@@ -361,6 +354,5 @@ def all_figures(
         None if evaluated else "no evaluated target-task runs",
     )  # fmt: skip
     if result:
-        figures.append(result[0])
         stats = result[1]
     return figures, missing, stats

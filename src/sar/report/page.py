@@ -15,7 +15,7 @@ import jinja2
 from sar import __version__
 from sar.report.ablations import ablation_figures
 from sar.report.collect import Experiment, find_experiments
-from sar.report.figures import LABELS, Figure, Missing, all_figures, seeds_text
+from sar.report.figures import LABELS, Figure, Missing, all_figures, metric_label, seeds_text
 from sar.tasks import Metric, task_for_env
 
 NOT_YET = (
@@ -82,7 +82,8 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
         ])  # fmt: skip
     episodes = sorted({r["episodes"] for r in e.rows})
     note = (
-        f"{column.replace('_', ' ')} per evaluation env, {'/'.join(map(str, episodes))} episodes each; "
+        f"{metric_label(metric, 'eval')[1]} per evaluation env, "
+        f"{'/'.join(map(str, episodes))} episodes each; "
         "samples and hours are counted from the start of play (SAR-RL's hours include the synergy fit)."
     )
     return table, note
