@@ -335,6 +335,7 @@ def main() -> None:
     if args.updates < 500:
         parser.error("--updates must be at least 500 (steps/s are measured between metrics rows)")
     quiet()
+    from sar.agents import resolve_precision
     from sar.experiments.reorient import REORIENT
 
     default_agent = REORIENT.budget("quick").agent.to_dict()
@@ -348,8 +349,8 @@ def main() -> None:
             ("reference", reference_run, b, args.updates),
             ("ours_utd1", ours_run, b, args.updates, utd1_agent),
             ("ours_default", ours_run, b, args.updates, default_agent),
-            ("ours_utd1_bf16", ours_run, b, args.updates, {**utd1_agent, "precision": "bf16"}),
-            ("ours_default_bf16", ours_run, b, args.updates, {**default_agent, "precision": "bf16"}),
+            ("ours_utd1_fp32", ours_run, b, args.updates, {**utd1_agent, "precision": "fp32"}),
+            ("ours_default_fp32", ours_run, b, args.updates, {**default_agent, "precision": "fp32"}),
             ("parallel", parallel_runs, b, args.updates, utd1_agent),
             ("update_ms", update_ms_ours, b, utd1_agent),
             ("rss", buffer_rss, b, utd1_agent),
@@ -369,10 +370,14 @@ def main() -> None:
         "ours_utd1_sps": got["ours_utd1"]["sps"],
         "ours_default_sps": got["ours_default"]["sps"],
         "parallel_runs_sps": got["parallel"]["sps"],
-        "bf16": {
-            "ours_utd1_sps": got["ours_utd1_bf16"]["sps"],
-            "ours_default_sps": got["ours_default_bf16"]["sps"],
-            "note": "the same runs with --precision bf16 (hidden layers' products in bfloat16)",
+        "precision": {
+            "default": default_agent["precision"],
+            "resolved_here": resolve_precision(default_agent["precision"]).value,
+            "note": "ours_* use the presets' precision as resolved on this machine; fp32.* force float32",
+        },
+        "fp32": {
+            "ours_utd1_sps": got["ours_utd1_fp32"]["sps"],
+            "ours_default_sps": got["ours_default_fp32"]["sps"],
         },
         "parallel_runs_each_sps": got["parallel"]["each"],
         "env_sps": got["env"],
@@ -387,8 +392,9 @@ def main() -> None:
             "ours_default/reference": got["ours_default"]["sps"] / got["reference"]["sps"],
             "parallel_runs/limit_utd1": got["parallel"]["sps"] / (peak / gflop),
             "parallel_runs/ours_utd1": got["parallel"]["sps"] / got["ours_utd1"]["sps"],
-            "bf16 ours_utd1/reference": got["ours_utd1_bf16"]["sps"] / got["reference"]["sps"],
-            "bf16 ours_default/reference": got["ours_default_bf16"]["sps"] / got["reference"]["sps"],
+            "parallel_runs/limit_utd1_bf16": got["parallel"]["sps"] / (peak_bf16 / gflop),
+            "fp32 ours_utd1/reference": got["ours_utd1_fp32"]["sps"] / got["reference"]["sps"],
+            "fp32 ours_default/reference": got["ours_default_fp32"]["sps"] / got["reference"]["sps"],
         },
         "peak_rss_mb": got["rss"]["rss_mb"],
         "peak_rss_how": "measured: a training process with a 1M-transition buffer, every byte written",

@@ -6,8 +6,10 @@ the reference configuration and for our default, trained side by side (one pinne
 - reference: the MyoSuite SAR tutorial's SAC settings (one env, one update per sample, float32) in our
   training loop (which updates after every step rather than after every episode: the same number of
   updates, spread evenly);
-- ours: the agent of the `quick` presets (``sar.experiments.recipe.QUICK_AGENT``);
-- ours_bf16: the same with ``precision: bf16``, after ours on the same core (a candidate default).
+- ours: the agent of the `quick` presets (``sar.experiments.recipe.QUICK_AGENT``: 4 envs, 0.25 updates
+  per sample) with float32 products;
+- ours_bf16: the same with bfloat16 products, after ours on the same core: what the presets' precision
+  ``auto`` picks on CPUs with AMX / AVX512-BF16, such as the one these numbers come from.
 
 "Reached" means two evaluations in a row at or above the target (one 100-episode evaluation has a standard
 error of ~0.05 near 0.5), and the time is the first of the two. Evaluations are spaced about equally in
@@ -52,7 +54,7 @@ def configs() -> dict[str, dict[str, Any]]:
         "ours": {
             "n_envs": quick.n_envs,
             "updates_per_step": quick.updates_per_step,
-            "precision": quick.precision.value,
+            "precision": "fp32",
             "eval_every": 25_000,
             "steps": 3_000_000,
         },

@@ -61,5 +61,17 @@ def test_agent_in_bf16_trains_saves_and_loads_in_bf16(tmp_path):
 
 
 def test_unknown_precision_is_refused():
-    with pytest.raises(ValueError, match="precision must be one of fp32, bf16; got 'fp8'"):
+    with pytest.raises(ValueError, match="precision must be one of fp32, bf16, auto; got 'fp8'"):
         AgentConfig(precision="fp8")
+
+
+def test_auto_precision_is_bf16_only_where_the_cpu_multiplies_bfloat16(monkeypatch):
+    from sar import agents
+    from sar.agents import AgentConfig, Precision, resolve_precision
+
+    assert resolve_precision("fp32") is Precision.FP32 and resolve_precision("bf16") is Precision.BF16
+    monkeypatch.setattr(agents, "_cpu_has_bf16", lambda: True)
+    assert resolve_precision("auto") is Precision.BF16
+    monkeypatch.setattr(agents, "_cpu_has_bf16", lambda: False)
+    assert resolve_precision(Precision.AUTO) is Precision.FP32
+    assert AgentConfig(**AgentConfig(precision="auto").to_dict()).precision is Precision.AUTO

@@ -30,6 +30,30 @@ class Precision(StrEnum):
 
     FP32 = "fp32"
     BF16 = "bf16"
+    AUTO = "auto"
+    """bf16 where the hardware multiplies bfloat16 natively (a CUDA GPU with bf16, a CPU with AMX or
+    AVX512-BF16), fp32 elsewhere: :func:`resolve_precision`."""
+
+
+def resolve_precision(precision: Precision | str, device: str = "cpu") -> Precision:
+    """The precision ``auto`` stands for on this machine (others unchanged). On CPUs without bfloat16
+    units torch emulates the products and bf16 would be slower, so ``auto`` falls back to fp32 there."""
+    precision = as_enum(Precision, precision, "precision")
+    if precision is not Precision.AUTO:
+        return precision
+    if device.startswith("cuda"):
+        import torch
+
+        return Precision.BF16 if torch.cuda.is_bf16_supported() else Precision.FP32
+    return Precision.BF16 if _cpu_has_bf16() else Precision.FP32
+
+
+def _cpu_has_bf16() -> bool:
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    return any(flag in flags.split() for flag in ("amx_bf16", "avx512_bf16"))
 
 
 class Algo(StrEnum):
@@ -129,7 +153,7 @@ def _optimizer_kwargs(config: AgentConfig) -> dict[str, Any]:
 
 
 def _set_precision(model: Any, config: AgentConfig) -> None:
-    if config.precision is Precision.BF16:
+    if resolve_precision(config.precision, str(model.device)) is Precision.BF16:
         from sar.precision import use_bf16_matmuls  # imports torch: only when asked for
 
         use_bf16_matmuls(model.policy)

@@ -244,7 +244,10 @@ def train(
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
     algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
     precision: Annotated[
-        str, typer.Option(help="matrix products: fp32, or bf16 (faster on AMX CPUs, GPUs)")
+        str,
+        typer.Option(
+            help="matrix products: fp32, bf16 (faster on AMX CPUs, GPUs), or auto (bf16 where native)"
+        ),
     ] = "fp32",
     eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
     eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,
@@ -315,7 +318,10 @@ def play(
     checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
     algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
     precision: Annotated[
-        str, typer.Option(help="matrix products: fp32, or bf16 (faster on AMX CPUs, GPUs)")
+        str,
+        typer.Option(
+            help="matrix products: fp32, bf16 (faster on AMX CPUs, GPUs), or auto (bf16 where native)"
+        ),
     ] = "fp32",
     eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
     eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,

@@ -48,8 +48,10 @@ class Budget:
 
 
 SMOKE_AGENT = AgentConfig(learning_starts=200, buffer_size=5_000, n_envs=2, updates_per_step=0.5)
-QUICK_AGENT = AgentConfig(n_envs=4, updates_per_step=0.25)
-"""4 envs at 0.25 updates per sample: about 4x the samples per hour of 1 x 1 here (docs/experiments.md)."""
+QUICK_AGENT = AgentConfig(n_envs=4, updates_per_step=0.25, precision="auto")
+"""4 envs at 0.25 updates per sample: about 4x the samples per hour of 1 x 1 here (docs/experiments.md);
+bfloat16 matrix products where the hardware has them (docs/performance.md: 1.2-1.4x faster here, and
+learning per sample no worse in the measured comparison)."""
 
 
 def smoke_budget(*, transfer: int = 0, activation_episodes: int, eval_episodes: int) -> Budget:
