@@ -112,6 +112,33 @@ def success_at(evals: list[dict[str, str]], seconds: float) -> float | None:
     return float(before[-1]["eval/success_any"]) if before else None
 
 
+def success_at_step(evals: list[dict[str, str]], step: int) -> float | None:
+    """The evaluated success at exactly ``step`` samples, if an evaluation fell there."""
+    return next((float(r["eval/success_any"]) for r in evals if int(r["step"]) == step), None)
+
+
+def level_comparison(curves: dict[str, list[dict[str, str]]], last: int = 3) -> dict[str, Any]:
+    """The reference's success level (the mean of its last ``last`` evaluations: single 100-episode
+    evaluations of one policy swing by +-0.1 here), when it first reached it (two evaluations in a row),
+    and when each other configuration first did, as a fraction of the reference's time."""
+    ref = curves["reference"]
+    level = sum(float(r["eval/success_any"]) for r in ref[-last:]) / min(last, len(ref))
+    reached = {name: first_reaching(c, level) for name, c in curves.items()}
+    ref_time = reached["reference"]["time_s"] if reached["reference"] else None
+    total = float(ref[-1]["time/train_s"])
+    return {
+        "level": level,
+        "how": f"mean of the reference's last {last} evaluations; reached: two in a row >= level",
+        "reached": reached,
+        "fraction_of_reference_time_to_level": {
+            name: (r["time_s"] / ref_time if r and ref_time else None) for name, r in reached.items()
+        },
+        "fraction_of_reference_total_time": {
+            name: (r["time_s"] / total if r else None) for name, r in reached.items()
+        },
+    }
+
+
 def plot(curves: dict[str, list[dict[str, str]]], target: float, path: Path) -> None:
     import matplotlib
 
@@ -210,6 +237,11 @@ def main() -> None:
         "final": {
             name: {k: c[-1][k] for k in ("step", "time/train_s", "eval/success_any")} if c else None
             for name, c in curves.items()
+        },
+        "reference_level": level_comparison(curves),
+        "success_at_equal_samples": {
+            f"{n // 1000}k": {name: success_at_step(c, n) for name, c in curves.items()}
+            for n in (50_000, 100_000, 150_000, 200_000, 250_000)
         },
     }
     (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))

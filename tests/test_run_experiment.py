@@ -131,9 +131,11 @@ def test_ablations_reuse_the_smoke_run_and_appear_in_the_report(smoke_run, tmp_p
     assert set(recorded["ablations"]) == {"reorient-phi-posthoc", "reorient-first-last", "reorient-random",
                                           "reorient-decoding", "reorient-phi"}  # fmt: skip
     assert recorded["command"].startswith("sar run reorient --preset smoke")  # the recipe's own, kept
-    with (root / "summary.csv").open() as f:
+    with (root / "summary-reorient-phi.csv").open() as f:  # the last ablation's table
         variants = {r["variant"] for r in csv.DictReader(f)}
-    assert {"", "phi/phi-0.2", "first-last/last", "random/random", "decoding/direct"} <= variants
+    assert variants == {"", "phi/phi-0", "phi/phi-0.2", "phi/phi-0.4", "phi/phi-0.8", "phi/phi-1"}
+    with (root / "summary.csv").open() as f:  # the experiment's own table is left as it was
+        assert {r["method"] for r in csv.DictReader(f)} == {"sar", "e2e", "curr"}
     done = _sar("report", str(out), "-o", str(tmp_path / "report"), timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     for kind in ("phi", "phi-posthoc", "first-last", "random", "decoding"):

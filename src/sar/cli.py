@@ -445,7 +445,8 @@ def run(
     _record_experiment(root, experiment, recipe.name, preset, methods, seed_list)
     outcome = execute(phases, jobs, root=root)
     rows = summarize(phases)
-    path = write_csv(rows, root / "summary.csv")
+    # an ablation's table beside the experiment's, not over it
+    path = write_csv(rows, root / (f"summary-{experiment}.csv" if ablation else "summary.csv"))
     _echo("success at any step (reorientation) / distance walked in m (locomotion), per eval env:")
     _echo(format_table(rows, "distance_m" if recipe.name == "locomotion" else "success_any"))
     _echo(

@@ -75,7 +75,10 @@ class Run:
             kept = self.path / "synergies.npz"  # the copy the run trained with, if it has one
             basis = SynergyBasis.load(kept if kept.is_file() else config.synergies)  # type: ignore[arg-type]
             weight = config.phi if phi is None else phi
-            env = SynergyActionWrapper(env, basis, weight, decoding=config.decoding)
+            # the action layout is the trained one: N + O entries if it was trained with phi < 1
+            env = SynergyActionWrapper(
+                env, basis, weight, decoding=config.decoding, task_specific=config.phi < 1.0
+            )
         return env
 
     def eval_path(self, env_id: str, which: str = "final") -> Path:
