@@ -139,30 +139,33 @@ def level_comparison(curves: dict[str, list[dict[str, str]]], last: int = 3) -> 
     }
 
 
-def plot(curves: dict[str, list[dict[str, str]]], target: float, path: Path) -> None:
+def plot(curves: dict[str, list[dict[str, str]]], target: float, level: float, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    colours = {"reference": "0.4", "ours": "tab:blue", "ours_bf16": "tab:cyan"}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
+    colours = {"reference": "0.35", "ours": "tab:blue", "ours_bf16": "tab:cyan"}
+    labels = {"reference": "reference: 1 env, 1 update/sample, fp32", "ours": "ours: 4 envs, 0.25, fp32",
+              "ours_bf16": "ours: 4 envs, 0.25, bf16 (presets' auto here)"}  # fmt: skip
     for name, evals in curves.items():
         t = [float(r["time/train_s"]) / 60 for r in evals]
         n = [int(r["step"]) / 1e3 for r in evals]
         s = [float(r["eval/success_any"]) for r in evals]
-        axes[0].plot(t, s, marker=".", color=colours[name], label=name)
-        axes[1].plot(n, s, marker=".", color=colours[name], label=name)
+        axes[0].plot(t, s, marker=".", color=colours[name], label=labels[name])
+        axes[1].plot(n, s, marker=".", color=colours[name], label=labels[name])
     for ax, xlabel in zip(
-        axes, ("training wall-clock (minutes, one core each)", "samples (thousands)"), strict=True
+        axes, ("training wall-clock (minutes, one pinned core each)", "samples (thousands)"), strict=True
     ):
-        ax.axhline(target, color="0.7", ls="--", lw=1)
+        ax.axhline(target, color="0.7", ls="--", lw=1, label=f"target {target:g}")
+        ax.axhline(level, color="0.35", ls=":", lw=1, label=f"reference's level {level:.2f}")
         ax.set_xlabel(xlabel)
-        ax.set_ylabel(f"evaluated success on {ENV} ({EVAL_EPISODES} episodes)")
+        ax.set_ylabel(f"success, {EVAL_EPISODES} evaluation episodes")
         ax.set_ylim(0, 1)
-        ax.legend()
-    axes[1].set_xscale("log")
-    fig.suptitle("Time to a result: reference configuration vs our default (1 seed)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+    fig.suptitle(f"Time to a result on {ENV}: reference configuration vs ours (1 seed each)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     fig.savefig(path.with_suffix(".svg"))
@@ -245,7 +248,7 @@ def main() -> None:
         },
     }
     (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
-    plot(curves, args.target, args.out / "time_to_result.png")
+    plot(curves, args.target, result["reference_level"]["level"], args.out / "time_to_result.png")
     print(json.dumps(result))
 
 
