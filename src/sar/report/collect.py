@@ -43,6 +43,8 @@ class RunRecord:
     """SAR-RL evaluated with another phi (eval/phi-<x>/<env>.json), by phi."""
     contributions: list[dict[str, str]] = field(default_factory=list)
     """SAR-RL: each synergy's share of mean |a_N| per evaluation during training (contributions.csv)."""
+    metrics: list[dict[str, str]] = field(default_factory=list)
+    """Rows of metrics.csv (training episodes)."""
 
     @property
     def variant(self) -> str:
@@ -132,7 +134,8 @@ def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
     }
     done = (path / "done.json").is_file()
     curve, shares = read_table(path / "evals.csv"), read_table(path / CONTRIBUTIONS)
-    return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares)
+    metrics = read_table(path / "metrics.csv")
+    return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares, metrics)
 
 
 def _rows(run: RunRecord, seed_dir: Path) -> list[dict[str, Any]]:

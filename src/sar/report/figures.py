@@ -77,19 +77,13 @@ def metric_label(metric: Metric, source: str) -> tuple[str, str]:
 
 def _curve(run: RunRecord, metric: Metric) -> tuple[np.ndarray, np.ndarray, str] | None:
     """(samples from play's start, metric, source) of one run: its evaluations, else its training episodes."""
-    for source, rows in (("eval", run.curve), ("train", _metrics(run))):
+    for source, rows in (("eval", run.curve), ("train", run.metrics)):
         column, _ = metric_label(metric, source)
         points = [(float(r["step"]), float(r[column])) for r in rows if r.get(column) not in (None, "")]
         if len(points) >= 2:
             x, y = np.array(points).T
             return x + run.play_steps, y, source
     return None
-
-
-def _metrics(run: RunRecord) -> list[dict[str, str]]:
-    from sar.train import read_table
-
-    return read_table(run.path / "metrics.csv")
 
 
 def _on_grid(curves: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -299,7 +293,7 @@ def all_figures(
     compared = [r for r in experiment.runs if r.role in ("target", "transfer")]  # not play, not ablations
     for env_id in sorted({r.config.env_id for r in compared}):
         runs = [r for r in compared if r.config.env_id == env_id]
-        logged = any(len(_metrics(r)) >= 2 or len(r.curve) >= 2 for r in runs)
+        logged = any(len(r.metrics) >= 2 or len(r.curve) >= 2 for r in runs)
         attempt(
             f"curves-{env_id}", f"Learning curves, {env_id}",
             lambda env_id=env_id, runs=runs: learning_curves(
