@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -125,29 +125,48 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     return path
 
 
-def format_table(rows: Sequence[dict[str, Any]], metric: str = "success_any") -> str:
-    """Runs as rows, evaluation envs (by task name) as columns of ``metric``."""
-    if not rows:
-        return "(no evaluations yet)"
+def table_cells(
+    rows: Sequence[dict[str, Any]],
+    metric: str = "success_any",
+    name: Callable[[dict[str, Any]], str] | None = None,
+    order: Callable[[dict[str, Any]], Any] | None = None,
+) -> list[list[str]]:
+    """Header and one row of cells per run (seed, method as ``name`` writes it, trained on, samples,
+    hours), evaluation envs (by task name) as columns of ``metric``; runs in ``order`` of their first row
+    (default: as they come)."""
+    name = name or _name
     envs = list(dict.fromkeys(r["eval_env"] for r in rows))
-    keys = list(dict.fromkeys((r["seed"], _name(r), r["trained_on"]) for r in rows))
+    by_run: dict[tuple[Any, str, str], dict[str, Any]] = {}
+    for r in rows:
+        by_run.setdefault((r["seed"], name(r), r["trained_on"]), r)
+    firsts = list(by_run.values())
+    if order is not None:
+        firsts.sort(key=order)
     head = ["seed", "method", "trained on", "samples", "hours", *[task_for_env(e).name for e in envs]]
     lines = [head]
-    for seed, method, trained_on in keys:
-        mine = [r for r in rows if (r["seed"], _name(r), r["trained_on"]) == (seed, method, trained_on)]
-        by_env = {r["eval_env"]: r[metric] for r in mine}
-        hours = mine[0]["wall_clock_h_total"]
+    for first in firsts:
+        key = (first["seed"], name(first), first["trained_on"])
+        by_env = {r["eval_env"]: r[metric] for r in rows if (r["seed"], name(r), r["trained_on"]) == key}
+        hours = first["wall_clock_h_total"]
         lines.append(
             [
-                str(seed),
-                method,
-                task_for_env(trained_on).name,
-                f"{mine[0]['samples_total']:,}",
+                str(first["seed"]),
+                key[1],
+                task_for_env(first["trained_on"]).name,
+                f"{first['samples_total']:,}",
                 "-" if hours is None else f"{hours:.2f}",
                 *[f"{by_env[e]:.3f}" if e in by_env else "-" for e in envs],
             ]
         )
-    widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
+    return lines
+
+
+def format_table(rows: Sequence[dict[str, Any]], metric: str = "success_any") -> str:
+    """Runs as rows, evaluation envs (by task name) as columns of ``metric``, as aligned text."""
+    if not rows:
+        return "(no evaluations yet)"
+    lines = table_cells(rows, metric)
+    widths = [max(len(line[i]) for line in lines) for i in range(len(lines[0]))]
     return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)) for line in lines)
 
 

@@ -13,6 +13,7 @@ from typing import Any
 import jinja2
 
 from sar import __version__
+from sar.experiments.summary import table_cells
 from sar.report.ablations import ablation_figures
 from sar.report.collect import Experiment, find_experiments
 from sar.report.figures import LABELS, Figure, Missing, all_figures, metric_label, seeds_text
@@ -64,22 +65,13 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
         if metric is Metric.DISTANCE
         else ("success_any" if metric is Metric.SUCCESS else "return")
     )
-    head = ["seed", "method", "trained on", "samples", "hours", *[task_for_env(v).name for v in envs]]
-    table = [head]
-    keys = list(dict.fromkeys((r["seed"], r["method"], r["trained_on"], r["variant"]) for r in e.rows))
     rank = {m: i for i, m in enumerate(("sar", "curr", "e2e"))}
-    for key in sorted(keys, key=lambda k: (k[3], k[2], rank.get(k[1], 9), k[0])):
-        seed, method, trained, variant = key
-        mine = [r for r in e.rows if (r["seed"], r["method"], r["trained_on"], r["variant"]) == key]
-        by_env = {r["eval_env"]: r[column] for r in mine}
-        hours = mine[0]["wall_clock_h_total"]
-        table.append([
-            str(seed), LABELS.get(method, method) + (f" ({variant})" if variant else ""),
-            task_for_env(trained).name,
-            f"{mine[0]['samples_total']:,}",
-            "-" if hours is None else f"{hours:.2f}",
-            *[f"{by_env[v]:.3f}" if v in by_env else "-" for v in envs],
-        ])  # fmt: skip
+    table = table_cells(
+        e.rows,
+        column,
+        name=lambda r: LABELS.get(r["method"], r["method"]) + (f" ({r['variant']})" if r["variant"] else ""),
+        order=lambda r: (r["variant"], r["trained_on"], rank.get(r["method"], 9), r["seed"]),
+    )
     episodes = sorted({r["episodes"] for r in e.rows})
     note = (
         f"{metric_label(metric, 'eval')[1]} per evaluation env, "
