@@ -24,7 +24,8 @@ def test_every_method_gets_the_same_total_samples(name, preset, tmp_path):
     phases = plan(recipe, preset, "sar,e2e,curr", [0, 1], tmp_path)
     budget = recipe.budget(preset)
     runs = [p for p in phases if isinstance(p, TrainPhase) and p.config.method is not Method.PLAY]
-    assert len(runs) == 2 * 3 * (1 + (len(recipe.transfer_envs) if budget.transfer else 0))
+    transfers = len(recipe.transfer_envs) * len(recipe.transfer_methods) if budget.transfer else 0
+    assert len(runs) == 2 * (3 + transfers)
     by_target: dict[tuple[int, str], set[int]] = {}
     for run in runs:
         by_target.setdefault((run.config.seed, run.config.env_id + str(run.run_dir.parent)), set()).add(
@@ -47,17 +48,28 @@ def test_plan_shares_play_and_orders_dependencies(tmp_path):
             assert need in keys[:i], f"{phase.key} comes before {need}"
     sar = next(p for p in phases if isinstance(p, TrainPhase) and p.config.method is Method.SAR)
     assert sar.config.synergies == str(root / "synergies" / "synergies.npz")
+    # few-shot on the real objects: SAR-RL with the first 8 synergies; RL+Curr is not a transfer method here
+    few = [p for p in phases if isinstance(p, TrainPhase) and "transfer" in p.run_dir.parts]
+    assert [(p.config.method, p.config.env_id) for p in few] == [(Method.SAR, "sarHandReorientRealObjs-v0")]
+    assert few[0].config.synergies == str(root / "synergies-first8" / "synergies.npz")
+    assert total_samples(phases, few[0].run_dir) == 600 + 600  # play + transfer, from the start of play
     assert sar.config.phi == 0.66
     curr = next(p for p in phases if isinstance(p, TrainPhase) and p.config.method is Method.CURR)
     assert curr.config.init_from == str(root / "play")
     evals = [p for p in phases if isinstance(p, EvalPhase)]
     assert {p.env_ids for p in evals} == {
-        ("myoHandReorient100-v0", "myoHandReorientID-v0", "myoHandReorientOOD-v0")
+        (
+            "myoHandReorient100-v0",
+            "myoHandReorientID-v0",
+            "myoHandReorientOOD-v0",
+            "sarHandReorientRealObjs-v0",
+        ),
+        ("sarHandReorientRealObjs-v0",),  # the few-shot runs, on the set they trained on
     }
     # e2e alone needs no play run and no synergies
     alone = plan(get_recipe("reorient"), "smoke", "e2e", [0], tmp_path)
     assert not any(isinstance(p, SynergyPhase) for p in alone)
-    assert [p.config.method for p in alone if isinstance(p, TrainPhase)] == [Method.E2E]
+    assert [p.config.method for p in alone if isinstance(p, TrainPhase)] == [Method.E2E, Method.E2E]
 
 
 def test_locomotion_plans_transfer_to_each_terrain(tmp_path):
@@ -179,3 +191,15 @@ def test_the_presets_table_in_the_docs_matches_the_code():
                 f"{b.curve_episodes} every {b.curve_every:,}" if b.curve_every else "-",
             ]
             assert "| " + " | ".join(cells) + " |" in text, cells
+
+
+def test_a_subset_basis_counts_the_wall_clock_of_the_fit_it_came_from(tmp_path):
+    from sar.experiments.summary import _fit_clock_s
+
+    fit, subset = tmp_path / "synergies", tmp_path / "synergies-first8"
+    fit.mkdir()
+    subset.mkdir()
+    (fit / "fit.json").write_text(json.dumps({"wall_clock_s": 57.0}))
+    (subset / "basis.json").write_text(json.dumps({"kind": "first 8 synergies", "of": str(fit)}))
+    assert _fit_clock_s(fit) == _fit_clock_s(subset) == 57.0
+    assert _fit_clock_s(tmp_path / "nothing") == 0.0

@@ -48,7 +48,8 @@ def test_smoke_run_writes_every_phase(smoke_run):
     # identical total samples from the start of play: what the runs actually did, not what was planned
     assert steps["play"] + steps["sar"] == steps["play"] + steps["curr"] == steps["e2e"] == 1200
     for method in ("sar", "curr", "e2e"):
-        for env in ("myoHandReorient100-v0", "myoHandReorientID-v0", "myoHandReorientOOD-v0"):
+        for env in ("myoHandReorient100-v0", "myoHandReorientID-v0", "myoHandReorientOOD-v0",
+                    "sarHandReorientRealObjs-v0"):  # fmt: skip
             result = json.loads((seed / method / "eval" / f"{env}.json").read_text())
             assert len(result["episodes"]) == 3 and result["env_id"] == env
         assert (seed / method / "metrics.csv").is_file() and (seed / method / "log.txt").is_file()
@@ -61,18 +62,29 @@ def test_smoke_run_writes_every_phase(smoke_run):
     assert (seed / "sar" / "synergies.npz").is_file()
     fit = json.loads((seed / "synergies" / "fit.json").read_text())
     assert fit["n_synergies"] == 20 and fit["frames"] > 0
+    # few-shot on the real objects: SAR-RL with the first 8 synergies of the same fit, RL-E2E, no RL+Curr
+    from sar.synergies import SynergyBasis
+
+    transfer = seed / "transfer" / "sarHandReorientRealObjs-v0"
+    assert sorted(p.name for p in transfer.iterdir()) == ["e2e", "sar"]
+    kept = SynergyBasis.load(transfer / "sar" / "synergies.npz")
+    full = SynergyBasis.load(seed / "synergies" / "synergies.npz")
+    assert kept.n_synergies == 8 and kept.equals(full.subset(range(8)))
+    for method in ("sar", "e2e"):
+        result = json.loads((transfer / method / "eval" / "sarHandReorientRealObjs-v0.json").read_text())
+        assert len(result["episodes"]) == 3
     with (root / "summary.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 9 and {r["samples_total"] for r in rows} == {"1200"}
-    assert "reorient-ood" in done.stdout
-    assert "8 phases done now, 0 already done, 0 failed, 0 blocked" in done.stdout
+    assert len(rows) == 3 * 4 + 2 and {r["samples_total"] for r in rows} == {"1200"}
+    assert "reorient-ood" in done.stdout and "reorient-real" in done.stdout
+    assert "13 phases done now, 0 already done, 0 failed, 0 blocked" in done.stdout
 
 
 def test_rerun_skips_everything(smoke_run):
     root, _ = smoke_run
     again = _sar("run", "reorient", "--preset", "smoke", "--out", str(root.parent.parent), timeout=120)
     assert again.returncode == 0, again.stderr
-    assert "0 phases done now, 8 already done" in again.stdout
+    assert "0 phases done now, 13 already done" in again.stdout
 
 
 def test_video_poses_and_report_of_the_smoke_run(smoke_run, tmp_path):

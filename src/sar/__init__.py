@@ -1,13 +1,17 @@
 """SAR: Synergistic Action Representation (Berg, Caggiano, Kumar, RSS 2023).
 
 Fit muscle synergies on activations recorded from a "play" policy (:class:`SynergyBasis`), then let RL act
-in synergy space (:class:`SynergyActionWrapper`). Importing ``sar`` has no side effects.
+in synergy space (:class:`SynergyActionWrapper`). Importing ``sar`` does one thing beyond defining names: it
+registers the RealWorldObjs gymnasium ids (:mod:`sar.realobjs`; nothing is loaded until an env is made).
 """
 
+from sar import realobjs as _realobjs
 from sar.activations import ActivationSet, Probe, probe_for, record_activations
 from sar.actuation import ActionTransform, probe_transform
 from sar.synergies import Decoding, Space, SynergyBasis, n_for_vaf, vaf_curve
 from sar.wrappers import SynergyActionWrapper, blend
+
+_realobjs.register()
 
 __version__ = "0.1.0"
 

@@ -549,6 +549,31 @@ def poses(
     _echo(f"saved {path} (rendered with MUJOCO_GL={backend})")
 
 
+@app.command()
+def objects(
+    picture: Annotated[
+        Path | None, typer.Option("--picture", help="also render the 8 objects in the hand into this .png")
+    ] = None,
+) -> None:
+    """The RealWorldObjs substitute set: each object's env id, size and source (meshes from pybullet)."""
+    from sar.realobjs import REAL_OBJECTS, SET_ENV_ID
+    from sar.realobjs.meshes import mesh_path
+
+    if picture is not None and picture.suffix != ".png":
+        raise ValueError(f"{picture}: name the picture .png")
+    _echo(f"{SET_ENV_ID}: one of these per episode (paper: 8 ContactDB objects; docs/realobjs.md)")
+    _echo(f"{'object':<11}{'env id':<30}{'extent':>8}  mesh")
+    for obj in REAL_OBJECTS:
+        _echo(f"{obj.name:<11}{obj.env_id:<30}{obj.extent * 100:>6.1f}cm  {mesh_path(obj)}")
+    if picture is not None:
+        from sar.video import choose_gl
+
+        backend = choose_gl()
+        from sar.video import object_gallery
+
+        _echo(f"saved {object_gallery(picture)} (rendered with MUJOCO_GL={backend})")
+
+
 def _check_sar_env(recipe: Any, phase: Any) -> None:
     """Before any training: the recipe's SAR size must fit the train env's muscles (the basis comes later)."""
     from sar.envs import make_env

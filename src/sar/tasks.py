@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
+from sar.realobjs.catalog import REAL_OBJECTS
+
 
 class Family(StrEnum):
     """Body family of a task."""
@@ -54,6 +56,13 @@ TASKS: dict[str, TaskSpec] = dict(
         _spec(
             "reorient-ood", "myoHandReorientOOD-v0", Family.HAND, Metric.SUCCESS, "zero-shot, out of domain"
         ),
+        _spec(
+            "reorient-real",
+            "sarHandReorientRealObjs-v0",
+            Family.HAND,
+            Metric.SUCCESS,
+            "zero-shot / few-shot, 8 real objects (sar.realobjs)",
+        ),
         _spec("walk", "myoLegWalk-v0", Family.LEGS, Metric.DISTANCE, "play and train: flat ground"),
         _spec(
             "walk-rough", "myoLegRoughTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "zero-shot / transfer"
@@ -63,6 +72,12 @@ TASKS: dict[str, TaskSpec] = dict(
     ]
 )
 _BY_ENV_ID = {spec.env_id: spec for spec in TASKS.values()}
+_BY_ENV_ID.update(  # one id per real object: found by env id, not listed among the paper's tasks
+    {
+        o.env_id: TaskSpec(f"reorient-{o.name}", o.env_id, Family.HAND, Metric.SUCCESS, f"real {o.name}")
+        for o in REAL_OBJECTS
+    }
+)
 
 
 def get_task(name: str) -> TaskSpec:

@@ -1,6 +1,7 @@
 """Pictures of what a policy and a synergy basis do, rendered offscreen by MuJoCo.
 
 - :func:`record_video`: a run's saved policy for a few episodes on an env, as .mp4 (H.264) or .webm (VP9).
+- :func:`object_gallery`: the 8 real objects of :mod:`sar.realobjs` in the hand.
 - :func:`synergy_poses`: the body held at decode(z) with one synergy coordinate swept over [-1, 1] and the
   others at 0 (paper, Sec. "SAR" and its figure of synergy contributions: what each synergy moves).
 
@@ -72,8 +73,9 @@ class Camera:
         self.camera.distance = 3.0 if legs else 0.45
         self.camera.azimuth, self.camera.elevation = (90.0, -15.0) if legs else (135.0, -25.0)
 
-    def frame(self) -> np.ndarray:
-        self.camera.lookat[:] = self.data.xpos[self.body]
+    def frame(self, offset: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+        """The scene seen from the camera, looking at the followed body (plus ``offset``, metres)."""
+        self.camera.lookat[:] = self.data.xpos[self.body] + np.asarray(offset)
         self.renderer.update_scene(self.data, camera=self.camera)
         return self.renderer.render().copy()
 
@@ -209,6 +211,51 @@ def _contact_sheet(
         [height * (k + 0.5) for k in range(synergies)], [f"synergy {k + 1}" for k in range(synergies)]
     )
     ax.set_title("Body held at decode(z): one synergy swept, the others 0 (phi = 1)", fontsize=10)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def object_gallery(
+    out: str | Path, *, settle_steps: int = 4, seed: int = 0, width: int = 320, height: int = 280
+) -> Path:
+    """One image of the RealWorldObjs set: each object on the MyoHand's palm after ``settle_steps`` env
+    steps with relaxed muscles, its target orientation drawn as the translucent copy above."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sar.envs import make_env
+    from sar.realobjs import REAL_OBJECTS
+
+    tiles = []
+    for obj in REAL_OBJECTS:
+        env = make_env(obj.env_id)
+        camera = Camera(env, width, height)
+        try:
+            env.reset(seed=seed)
+            relaxed = np.full(env.action_space.shape, -1.0, dtype=np.float32)
+            for _ in range(settle_steps):
+                env.step(relaxed)
+            camera.camera.distance = 0.5
+            tiles.append(camera.frame(offset=(0.0, 0.0, 0.08)))  # the object and its target above
+        finally:
+            camera.close()
+            env.close()
+    columns = 4
+    rows = math.ceil(len(tiles) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(columns * width / 100, rows * (height / 100 + 0.5)))
+    for ax, tile, obj in zip(np.ravel(axes), tiles, REAL_OBJECTS, strict=False):
+        ax.imshow(tile)
+        ax.set_title(f"{obj.name} ({obj.extent * 100:.1f} cm)", fontsize=9)
+        ax.axis("off")
+    for ax in np.ravel(axes)[len(tiles) :]:
+        ax.axis("off")
+    fig.suptitle("RealWorldObjs substitute set (pybullet_data meshes) in the MyoHand; target pose above")
+    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(out)

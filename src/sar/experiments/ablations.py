@@ -24,10 +24,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from sar.experiments.phases import EvalPhase, Phase, TrainPhase
+from sar.experiments.phases import DerivedBasisPhase, EvalPhase, Phase, TrainPhase
 from sar.experiments.recipe import Recipe, _train, plan
 from sar.experiments.reorient import REORIENT
-from sar.train import Method, write_json_atomically
+from sar.train import Method
 
 PHI_VALUES = (0.0, 0.2, 0.4, 0.66, 0.8, 1.0)
 
@@ -57,37 +57,13 @@ ABLATIONS: dict[str, Ablation] = {
 
 
 @dataclass(frozen=True)
-class BasisPhase:
+class BasisPhase(DerivedBasisPhase):
     """Derive an ablation's basis from the activations a synergy phase recorded (no new rollouts):
     ``first`` / ``last`` N of a fit of min(2N, muscles) synergies, or ``random``."""
 
-    synergy_dir: Path
-    out_dir: Path
     variant: str
     n_synergies: int
     seed: int
-
-    steps = 0
-
-    @property
-    def key(self) -> Path:
-        return Path(self.out_dir)
-
-    @property
-    def needs(self) -> tuple[Path, ...]:
-        return (Path(self.synergy_dir),)
-
-    @property
-    def log_path(self) -> Path:
-        return Path(self.out_dir) / "log.txt"
-
-    def done(self) -> bool:
-        return (Path(self.out_dir) / "synergies.npz").is_file() and (
-            Path(self.out_dir) / "basis.json"
-        ).is_file()
-
-    def steps_done(self) -> int:
-        return 0
 
     def describe(self) -> str:
         return f"derive the {self.variant} basis of {self.n_synergies} synergies from the recorded play"
@@ -107,10 +83,7 @@ class BasisPhase:
             indices = range(n) if self.variant == "first" else range(larger - n, larger)
             basis = fitted.subset(indices)
             detail = {"kind": f"{self.variant} {n} of {larger} fitted synergies", "indices": list(indices)}
-        Path(self.out_dir).mkdir(parents=True, exist_ok=True)
-        basis.save(Path(self.out_dir) / "synergies.npz")
-        info = {**detail, "variant": self.variant, "n_synergies": n, "vaf": float(basis.explained_vaf)}
-        write_json_atomically(Path(self.out_dir) / "basis.json", info, indent=1)
+        self.save(basis, {**detail, "variant": self.variant})
 
 
 def variant_label(value: float | str) -> str:
@@ -123,7 +96,7 @@ def plan_ablation(
     """The base recipe's play, synergies and SAR-RL phases, then the ablation's own, per seed."""
     base = ablation.base
     budget = base.budget(preset)
-    phases: list[Phase | BasisPhase] = list(plan(base, preset, "sar", seeds, out))
+    phases: list[Phase | BasisPhase] = list(plan(base, preset, "sar", seeds, out, transfer=False))
     zero_shot = (base.train_env, *base.zero_shot)
     for seed in seeds:
         root = Path(out) / base.name / preset / f"seed{seed}"

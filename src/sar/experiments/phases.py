@@ -10,9 +10,13 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from sar.tasks import Metric, task_for_env
 from sar.train import Method, TrainConfig, train, write_json_atomically
+
+if TYPE_CHECKING:
+    from sar.synergies import SynergyBasis
 
 
 @dataclass(frozen=True)
@@ -223,4 +227,58 @@ class EvalPhase:
                 )
 
 
-Phase = TrainPhase | SynergyPhase | EvalPhase
+@dataclass(frozen=True)
+class DerivedBasisPhase:
+    """A basis derived from a synergy phase's output without new rollouts, written to
+    ``out_dir/synergies.npz`` with ``basis.json`` (how it was derived) last; subclasses say how."""
+
+    synergy_dir: Path
+    out_dir: Path
+
+    steps = 0
+
+    @property
+    def key(self) -> Path:
+        return Path(self.out_dir)
+
+    @property
+    def needs(self) -> tuple[Path, ...]:
+        return (Path(self.synergy_dir),)
+
+    @property
+    def log_path(self) -> Path:
+        return Path(self.out_dir) / "log.txt"
+
+    def done(self) -> bool:
+        out = Path(self.out_dir)
+        return (out / "synergies.npz").is_file() and (out / "basis.json").is_file()
+
+    def steps_done(self) -> int:
+        return 0
+
+    def save(self, basis: SynergyBasis, info: dict[str, Any]) -> None:
+        Path(self.out_dir).mkdir(parents=True, exist_ok=True)
+        basis.save(Path(self.out_dir) / "synergies.npz")
+        info = {**info, "n_synergies": basis.n_synergies, "vaf": float(basis.explained_vaf)}
+        write_json_atomically(Path(self.out_dir) / "basis.json", info, indent=1)
+
+
+@dataclass(frozen=True)
+class SubsetPhase(DerivedBasisPhase):
+    """The first ``count`` synergies of a fitted basis as a basis of their own
+    (:meth:`sar.synergies.SynergyBasis.subset`; synergies are ordered by the variance they account for). The
+    paper's few-shot transfer to real objects "leveraged only the first eight synergies"."""
+
+    count: int
+
+    def describe(self) -> str:
+        return f"keep the first {self.count} synergies of {self.synergy_dir}"
+
+    def run(self) -> None:
+        from sar.synergies import SynergyBasis
+
+        basis = SynergyBasis.load(Path(self.synergy_dir) / "synergies.npz").subset(range(self.count))
+        self.save(basis, {"kind": f"first {self.count} synergies", "of": str(self.synergy_dir)})
+
+
+Phase = TrainPhase | SynergyPhase | EvalPhase | SubsetPhase

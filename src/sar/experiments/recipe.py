@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sar.agents import AgentConfig
-from sar.experiments.phases import EvalPhase, Phase, SynergyPhase, TrainPhase
+from sar.experiments.phases import EvalPhase, Phase, SubsetPhase, SynergyPhase, TrainPhase
 from sar.synergies import as_enum
 from sar.train import Method, TrainConfig
 
@@ -82,6 +82,10 @@ class Recipe:
     zero_shot: tuple[str, ...]
     presets: Mapping[str, Budget]
     transfer_envs: tuple[str, ...] = field(default_factory=tuple)
+    transfer_methods: tuple[Method, ...] = TARGET_METHODS
+    """Methods of the few-shot transfer runs (those of them that were asked for)."""
+    transfer_synergies: int | None = None
+    """SAR-RL transfer runs use only the first this many synergies (None: all N)."""
 
     def budget(self, preset: str) -> Budget:
         if preset not in self.presets:
@@ -126,11 +130,15 @@ def plan(
     methods: str | Sequence[str],
     seeds: Sequence[int],
     out: str | Path,
+    *,
+    transfer: bool = True,
 ) -> list[Phase]:
-    """The phases of ``recipe`` at ``preset`` for each seed, in an order that respects dependencies.
+    """The phases of ``recipe`` at ``preset`` for each seed, in an order that respects dependencies;
+    ``transfer=False`` leaves out the few-shot transfer runs.
 
     Layout: ``out/<recipe>/<preset>/seed<k>/`` holds ``play/``, ``synergies/``, one run per method, and
-    ``transfer/<env>/<method>/``; each run's evaluations are in its ``eval/`` folder.
+    ``transfer/<env>/<method>/`` (with ``synergies-first<n>/`` when the transfer uses the first n synergies
+    only); each run's evaluations are in its ``eval/`` folder.
     """
     budget = recipe.budget(preset)
     chosen = parse_methods(methods)
@@ -157,15 +165,24 @@ def plan(
                     seed=seed,
                 )
             )
-        targets = [(recipe.train_env, budget.train, root, (recipe.train_env, *recipe.zero_shot))]
-        if budget.transfer:
+        basis = syn_dir / "synergies.npz"
+        trained = (recipe.train_env, *recipe.zero_shot)
+        targets = [(recipe.train_env, budget.train, root, trained, chosen, basis)]
+        if budget.transfer and transfer:
+            transfer_basis = basis
+            methods = tuple(m for m in chosen if m in recipe.transfer_methods)
+            if recipe.transfer_synergies and Method.SAR in methods:
+                subset = root / f"synergies-first{recipe.transfer_synergies}"
+                phases.append(SubsetPhase(syn_dir, subset, recipe.transfer_synergies))
+                transfer_basis = subset / "synergies.npz"
             targets += [
-                (env, budget.transfer, root / "transfer" / env, (env,)) for env in recipe.transfer_envs
+                (env, budget.transfer, root / "transfer" / env, (env,), methods, transfer_basis)
+                for env in recipe.transfer_envs
             ]
-        for env_id, steps, where, eval_envs in targets:
-            for method in chosen:
+        for env_id, steps, where, eval_envs, methods, sar_basis in targets:
+            for method in methods:
                 if method is Method.SAR:
-                    extra = {"synergies": str(syn_dir / "synergies.npz"), "phi": recipe.phi}
+                    extra = {"synergies": str(sar_basis), "phi": recipe.phi}
                 elif method is Method.CURR:
                     extra = {"init_from": str(play_dir)}
                 else:

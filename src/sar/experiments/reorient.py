@@ -1,27 +1,37 @@
 """MyoHand reorientation (paper, Sec. "SAR enables generalizable dexterous manipulation" and appendix tables).
 
 Play on myoHandReorient8-v0, SAR from the play policy's activations (N = 20, VAF > 0.8), SAR-RL with
-phi = 0.66 on myoHandReorient100-v0, zero-shot tests on myoHandReorientID-v0 and myoHandReorientOOD-v0.
+phi = 0.66 on myoHandReorient100-v0, zero-shot tests on myoHandReorientID-v0, myoHandReorientOOD-v0 and the
+real objects (sarHandReorientRealObjs-v0, :mod:`sar.realobjs`), and few-shot transfer to the real objects
+with the first 8 synergies only against RL-E2E (Sec. "SAR transfer learning on Real World Objects"; RL-E2E
+gets play + transfer samples, the paper's equal-total-samples rule).
 """
 
 from __future__ import annotations
 
 from sar.agents import AgentConfig
 from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
+from sar.realobjs import SET_ENV_ID
+from sar.train import Method
 
 REORIENT = Recipe(
     name="reorient",
-    description="MyoHand: play on Reorient8, SAR-RL on Reorient100, zero-shot on ID and OOD",
+    description="MyoHand: play on Reorient8, SAR-RL on Reorient100, zero-shot on ID, OOD and real objects, "
+    "few-shot on real objects",
     play_env="myoHandReorient8-v0",
     train_env="myoHandReorient100-v0",
     n_synergies=20,
     phi=0.66,
-    zero_shot=("myoHandReorientID-v0", "myoHandReorientOOD-v0"),
+    zero_shot=("myoHandReorientID-v0", "myoHandReorientOOD-v0", SET_ENV_ID),
+    transfer_envs=(SET_ENV_ID,),
+    transfer_methods=(Method.SAR, Method.E2E),
+    transfer_synergies=8,
     presets={
-        "smoke": smoke_budget(activation_episodes=6, eval_episodes=3),
+        "smoke": smoke_budget(transfer=600, activation_episodes=6, eval_episodes=3),
         "quick": Budget(
             play=250_000,
             train=300_000,
+            transfer=100_000,
             agent=QUICK_AGENT,
             curve_every=25_000,
             activation_episodes=1000,
@@ -33,18 +43,23 @@ REORIENT = Recipe(
                 "4x the samples. Sized so that the whole experiment (play 250k + SAR-RL 300k + RL+Curr 300k "
                 "+ RL-E2E 550k = 1.4M samples) ends in about 2 h with --jobs 2 (measured: 2 h 05 min); "
                 "each method's own samples take about 1.3 h of one core. 500 test episodes per env, as "
-                "the MyoSuite tutorial (the paper: 1000)"
+                "the MyoSuite tutorial (the paper: 1000). Few-shot on the real objects: 100k samples (the "
+                "paper does not give its budget), about 15 min for SAR-RL; RL-E2E gets play + 100k"
             ),
         ),
         "paper": Budget(
             play=1_000_000,
             train=2_000_000,
+            transfer=1_000_000,
             agent=AgentConfig(),
             activation_episodes=1000,
             eval_episodes=1000,
             checkpoint_every=50_000,
             curve_every=50_000,
-            why="the paper's budgets (play 1M, train 2M) and its one env at one update per sample",
+            why=(
+                "the paper's budgets (play 1M, train 2M) and its one env at one update per sample; the paper "
+                "does not state its few-shot budget on the real objects: 1M is our choice"
+            ),
         ),
     },
 )

@@ -44,7 +44,11 @@ def _samples(run_dir: Path, planned: int) -> int:
 
 
 def _fit_clock_s(fit_dir: Path) -> float:
-    fit = fit_dir / "fit.json"
+    """Seconds of recording and fitting behind the basis in ``fit_dir``; a subset basis (``basis.json`` with
+    ``of``: :class:`sar.experiments.phases.SubsetPhase`) counts the fit it was taken from."""
+    fit, derived = fit_dir / "fit.json", fit_dir / "basis.json"
+    if not fit.is_file() and derived.is_file() and "of" in json.loads(derived.read_text()):
+        fit = Path(json.loads(derived.read_text())["of"]) / "fit.json"
     return float(json.loads(fit.read_text()).get("wall_clock_s", 0.0)) if fit.is_file() else 0.0
 
 
