@@ -108,6 +108,9 @@ class FakePhase:
     seconds: float = 0.0
     fail: bool = False
     steps: int = 10
+    meet: Path | None = None
+    """If set: mark ``key``.started, then wait (up to a minute) for ``meet``.started; only phases that run
+    at the same time can both finish, however slowly a loaded machine starts their processes."""
 
     @property
     def log_path(self) -> Path:
@@ -125,6 +128,13 @@ class FakePhase:
     def run(self) -> None:
         start = time.time()
         time.sleep(self.seconds)
+        if self.meet is not None:
+            self.key.with_suffix(".started").touch()
+            deadline = time.time() + 60
+            while not self.meet.with_suffix(".started").exists():
+                if time.time() > deadline:
+                    raise SystemExit(4)  # the other phase never ran beside this one
+                time.sleep(0.05)
         if self.fail:
             raise SystemExit(3)
         self.key.write_text(
@@ -157,9 +167,10 @@ def test_runner_reports_failures_and_blocks_their_dependents(tmp_path):
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 CPUs")
 def test_two_jobs_run_at_once_on_their_own_cores(tmp_path):
     x, y = tmp_path / "x", tmp_path / "y"
-    execute([FakePhase(x, seconds=1.5), FakePhase(y, seconds=1.5)], jobs=2, poll_s=0.05)
+    outcome = execute([FakePhase(x, meet=y), FakePhase(y, meet=x)], jobs=2, poll_s=0.05)
+    assert len(outcome.done) == 2  # each waited for the other to start: they ran at the same time
     tx, ty = json.loads(x.read_text()), json.loads(y.read_text())
-    assert tx["start"] < ty["end"] and ty["start"] < tx["end"]  # they overlapped
+    assert tx["start"] < ty["end"] and ty["start"] < tx["end"]
     assert tx["cpus"] == ty["cpus"] == len(os.sched_getaffinity(0)) // 2
     slots = _core_slots(2)
     assert slots is not None and not set(slots[0]) & set(slots[1])

@@ -44,7 +44,9 @@ REORIENT = Recipe(
                 "+ RL-E2E 550k = 1.4M samples) ends in about 2 h with --jobs 2 (measured: 2 h 05 min); "
                 "each method's own samples take about 1.3 h of one core. 500 test episodes per env, as "
                 "the MyoSuite tutorial (the paper: 1000). Few-shot on the real objects: 100k samples (the "
-                "paper does not give its budget), about 15 min for SAR-RL; RL-E2E gets play + 100k"
+                "paper does not give its budget; measured: 13 min of SAR-RL), RL-E2E gets play + 100k "
+                "(44 min); the whole experiment is 1.85M samples, about 3 h with --jobs 2 (measured without "
+                "RL+Curr: 1 h 56 min)"
             ),
         ),
         "paper": Budget(
