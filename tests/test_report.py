@@ -15,8 +15,8 @@ RESULTS = Path(__file__).parent.parent / "docs" / "results"
 pytestmark = pytest.mark.skipif(not RESULTS.is_dir(), reason="docs/results/ not in this checkout")
 
 
-def test_finds_the_quick_experiment_by_its_layout():
-    (experiment,) = find_experiments(RESULTS)
+def test_finds_the_quick_experiments_by_their_layout():
+    experiment, realobjs = find_experiments(RESULTS)  # reorient-quick, reorient-quick-realobjs
     assert (experiment.recipe, experiment.preset, experiment.seeds) == ("reorient", "quick", [0])
     assert {r.method for r in experiment.runs} == {"play", "sar", "e2e", "curr"}
     assert len(experiment.rows) == 9 and set(experiment.fits) == {0}
@@ -25,6 +25,13 @@ def test_finds_the_quick_experiment_by_its_layout():
     )
     assert sar["samples_total"] == 550_000  # play 250k + SAR-RL 300k, as docs/results.md says
     assert sar["success_any"] == pytest.approx(0.277, abs=5e-4)
+    # the run with the real objects: zero-shot on them, and the few-shot runs (role "transfer")
+    assert (realobjs.recipe, realobjs.preset) == ("reorient", "quick")
+    assert {r.method for r in realobjs.runs} == {"play", "sar", "e2e"}
+    assert len(realobjs.runs_of("transfer")) == 2 and len(realobjs.rows) == 2 * 4 + 2
+    few = next(r for r in realobjs.rows if r["method"] == "sar" and r["samples_total"] == 350_000)
+    assert few["eval_env"] == "sarHandReorientRealObjs-v0"
+    assert few["success_any"] == pytest.approx(0.241, abs=5e-4)  # as docs/results.md says
 
 
 @pytest.fixture(scope="module")
@@ -43,9 +50,11 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     assert 'src="e0/poses-0.png"' in html  # docs/results/reorient-quick/seed0/synergies/poses.png
     assert "sar run reorient --preset quick --methods sar,e2e,curr --seeds 0" in html
     assert "P(SAR-RL &gt; RL-E2E)" in html and "0.277" in html
-    assert html.count("<details>") == 4 and "sar train --config" in html
+    assert html.count("<details>") == 4 + 5 and "sar train --config" in html  # one per run
     assert "Ablation: SAR-RL trained at each phi" in html and "Rollout videos" in html  # missing, listed
     assert "sar run reorient-phi --preset quick --seeds 0" in html
+    for name in ("curves-sarHandReorientRealObjs-v0", "transfer", "contributions"):  # the real-object run
+        assert f'src="e1/{name}.png"' in html
 
 
 @pytest.mark.slow
@@ -55,6 +64,7 @@ def test_report_opens_in_a_browser_without_errors(quick_report, tmp_path):
     shutil.copytree(quick_report.parent, moved)  # relative links: the folder works wherever it is copied
     seen = open_in_browser(moved / "index.html")
     assert seen["errors"] == [] and seen["title"].startswith("SAR report")
-    assert len(seen["images"]) == 5  # 4 figures and the committed synergy poses
+    assert len(seen["images"]) == 5 + 7  # e0: 4 figures and the synergy poses; e1: 7 figures
     assert all(i["w"] > 0 and i["h"] > 0 for i in seen["images"]), seen["images"]
+    assert len(seen["videos"]) == 2  # the two real-object rollouts of e1
     assert all(v["ready"] >= 1 and not v["error"] for v in seen["videos"]), seen["videos"]
