@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
 import time
 from pathlib import Path
 
@@ -13,6 +14,7 @@ import pytest
 from sar.experiments import RECIPES, get_recipe, parse_methods, plan, total_samples
 from sar.experiments.phases import EvalPhase, SynergyPhase, TrainPhase
 from sar.experiments.runner import _core_slots, execute
+from sar.experiments.scheduler import read_attempts
 from sar.experiments.summary import format_table, summarize
 from sar.train import Method
 
@@ -111,10 +113,12 @@ class FakePhase:
     meet: Path | None = None
     """If set: mark ``key``.started, then wait (up to a minute) for ``meet``.started; only phases that run
     at the same time can both finish, however slowly a loaded machine starts their processes."""
+    die_times: int = 0
+    """Kill its own worker process (SIGKILL, as the OOM killer would) on the first this many attempts."""
 
     @property
     def log_path(self) -> Path:
-        return self.key.with_suffix(".log")
+        return self.key.parent / f"{self.key.name}.d" / "log.txt"
 
     def done(self) -> bool:
         return self.key.is_file()
@@ -127,6 +131,8 @@ class FakePhase:
 
     def run(self) -> None:
         start = time.time()
+        if self.die_times and len(read_attempts(self)) <= 2 * self.die_times - 1:  # only start lines so far
+            os.kill(os.getpid(), signal.SIGKILL)
         time.sleep(self.seconds)
         if self.meet is not None:
             self.key.with_suffix(".started").touch()
@@ -162,6 +168,22 @@ def test_runner_reports_failures_and_blocks_their_dependents(tmp_path):
     assert [p.key for p in outcome.blocked] == [after]
     assert [p.key for p in outcome.done] == [other]
     assert not after.exists()
+
+
+def test_a_killed_worker_is_retried_up_to_the_limit(tmp_path):
+    once, always, after = tmp_path / "once", tmp_path / "always", tmp_path / "after"
+    phases = [FakePhase(once, die_times=1), FakePhase(always, die_times=9), FakePhase(after, needs=(once,))]
+    outcome = execute(phases, jobs=2, poll_s=0.05, retries=2)
+    assert sorted(p.key.name for p in outcome.done) == ["after", "once"]
+    assert [p.key for p in outcome.failed] == [always]
+    assert outcome.tries == {once: 2, always: 3, after: 1}
+    assert "killed by SIGKILL" in outcome.details[always]
+    # each attempt has its start line; only the ones that lived have an end line
+    events = [(a["attempt"], a["event"]) for a in read_attempts(FakePhase(once))]
+    assert events == [(1, "start"), (2, "start"), (2, "end")]
+    assert read_attempts(FakePhase(once))[-1]["ending"] == "done"
+    no_retries = execute([FakePhase(tmp_path / "x", die_times=1)], jobs=1, poll_s=0.05, retries=0)
+    assert len(no_retries.failed) == 1 and no_retries.tries[tmp_path / "x"] == 1
 
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 CPUs")

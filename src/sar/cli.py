@@ -1,11 +1,12 @@
 """The ``sar`` command: collect activations, fit a basis, inspect files, roll out a wrapped env, train,
-play (train + fit), evaluate, and run whole paper experiments.
+play (train + fit), evaluate, run whole paper experiments, and sweep many of them (here or on Ray).
 
 Every user error (bad path, corrupt file, bad numbers) ends with one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from enum import StrEnum
 from pathlib import Path
@@ -415,7 +416,14 @@ def run(
     from sar.experiments.ablations import ABLATIONS, plan_ablation
     from sar.experiments.phases import TrainPhase
     from sar.experiments.runner import execute
-    from sar.experiments.summary import format_table, summarize, write_csv
+    from sar.experiments.summary import (
+        format_table,
+        headline_metric,
+        record_experiment,
+        summarize,
+        summary_path,
+        write_csv,
+    )
 
     ablation = ABLATIONS.get(experiment)
     recipe = ablation.base if ablation else get_recipe(experiment)
@@ -442,13 +450,12 @@ def run(
         _echo(f"  [{state:6s}] {phase.key.relative_to(root)}: {phase.describe()}")
     if dry_run:
         return
-    _record_experiment(root, experiment, recipe.name, preset, methods, seed_list)
+    record_experiment(root, experiment, recipe.name, preset, methods, seed_list, _command())
     outcome = execute(phases, jobs, root=root)
     rows = summarize(phases)
-    # an ablation's table beside the experiment's, not over it
-    path = write_csv(rows, root / (f"summary-{experiment}.csv" if ablation else "summary.csv"))
+    path = write_csv(rows, summary_path(root, experiment, recipe.name))
     _echo("success at any step (reorientation) / distance walked in m (locomotion), per eval env:")
-    _echo(format_table(rows, "distance_m" if recipe.name == "locomotion" else "success_any"))
+    _echo(format_table(rows, headline_metric(recipe.name)))
     _echo(
         f"{len(outcome.done)} phases done now, {len(outcome.skipped)} already done, "
         f"{len(outcome.failed)} failed, {len(outcome.blocked)} blocked; table in {path}"
@@ -457,30 +464,57 @@ def run(
         raise SystemExit(1)
 
 
-def _record_experiment(
-    root: Path, name: str, recipe: str, preset: str, methods: str, seeds: list[int]
+@app.command()
+def sweep(
+    spec: Annotated[
+        str,
+        typer.Argument(
+            help="a sweep file (YAML: experiments, methods, seeds, grids; docs/sweeps.md) or an experiment"
+        ),
+    ],
+    backend: Annotated[
+        str, typer.Option(help="local (worker processes here) or ray (a Ray cluster)")
+    ] = "local",
+    address: Annotated[
+        str | None,
+        typer.Option(help="ray: the cluster's address (as `ray start --head` printed it), auto, or local"),
+    ] = None,
+    jobs: Annotated[
+        int | None, typer.Option(min=1, help="local: phases at once (default: CPUs / CPUs per run)")
+    ] = None,
+    dry_run: Annotated[bool, typer.Option(help="print the plan and what is done, run nothing")] = False,
+    preset: Annotated[str | None, typer.Option(help="smoke, quick or paper (overrides the file's)")] = None,
+    seeds: Annotated[str | None, typer.Option(help="comma-separated seeds (overrides the file's)")] = None,
+    methods: Annotated[str | None, typer.Option(help="with an experiment name: sar,e2e,curr")] = None,
+    grid: Annotated[
+        list[str] | None, typer.Option(help="with an ablation name: NAME=V1,V2, e.g. phi=0,0.33,1")
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="results root (overrides the file's out)")] = None,
+    name: Annotated[str | None, typer.Option(help="the sweep's name (state in OUT/sweeps/NAME/)")] = None,
 ) -> None:
-    """experiment.json: the command lines behind the folder, for `sar report` (one entry per invocation;
-    an ablation's under ``ablations``, the recipe's own under ``command``)."""
-    import json
-    import shlex
-    from datetime import UTC, datetime
+    """Run a grid of experiments x methods x seeds x ablation values, here or on a Ray cluster: shared play
+    runs once, finished runs skipped, dead workers retried from their checkpoint, one progress line."""
+    from sar.sweep import Sweep, load, run_sweep
 
-    from sar.report.collect import EXPERIMENT_FILE
-    from sar.train import write_json_atomically
-
-    path = root / EXPERIMENT_FILE
-    old = json.loads(path.read_text()) if path.is_file() else {}
-    command = shlex.join(["sar", *sys.argv[1:]])
-    root.mkdir(parents=True, exist_ok=True)
-    invocation = {"command": command, "at": datetime.now(UTC).isoformat()}
-    record = {"recipe": recipe, "preset": preset, **old}
-    if name == recipe:
-        record.update(methods=methods, seeds=seeds, command=command)
-    else:
-        record["ablations"] = {**old.get("ablations", {}), name: command}
-    record["invocations"] = [*old.get("invocations", []), invocation]
-    write_json_atomically(path, record, indent=1)
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend {backend!r}: choose local or ray")
+    if backend == "local" and address is not None:
+        raise ValueError("--address goes with --backend ray")
+    if backend == "ray" and jobs is not None:
+        raise ValueError(
+            "--jobs is for --backend local; on Ray, resources in the spec decide what runs at once"
+        )
+    spec_ = load(spec, preset=preset, seeds=seeds, methods=methods, grid=grid or [], out=out, name=name)
+    if backend == "ray":
+        spec_ = dataclasses.replace(spec_, out=spec_.out.resolve())  # workers have other working directories
+    planned = Sweep.of(spec_)
+    for line in planned.describe():
+        _echo(line)
+    if dry_run:
+        return
+    outcome = run_sweep(planned, backend=backend, address=address, jobs=jobs, command=_command(), echo=_echo)
+    if outcome is not None and (outcome.failed or outcome.blocked):
+        raise SystemExit(1)
 
 
 @app.command()
@@ -585,6 +619,12 @@ def _check_sar_env(recipe: Any, phase: Any) -> None:
         env.close()
     if recipe.n_synergies > muscles:
         raise ValueError(f"{recipe.name}: {recipe.n_synergies} synergies for {muscles} muscles")
+
+
+def _command() -> str:
+    import shlex
+
+    return shlex.join(["sar", *sys.argv[1:]])
 
 
 def _one_line(exc: BaseException) -> str:

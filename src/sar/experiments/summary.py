@@ -176,3 +176,36 @@ def format_table(rows: Sequence[dict[str, Any]], metric: str = "success_any") ->
 
 def _name(row: dict[str, Any]) -> str:
     return f"{row['method']} {row['variant']}" if row.get("variant") else row["method"]
+
+
+def summary_path(root: Path, experiment: str, recipe: str) -> Path:
+    """``summary.csv`` for a recipe's own runs; an ablation's table beside it, not over it."""
+    return root / ("summary.csv" if experiment == recipe else f"summary-{experiment}.csv")
+
+
+def headline_metric(recipe: str) -> str:
+    """The column a results table shows: metres walked for locomotion, success at any step otherwise."""
+    return "distance_m" if recipe == "locomotion" else "success_any"
+
+
+def record_experiment(
+    root: Path, name: str, recipe: str, preset: str, methods: str, seeds: list[int], command: str
+) -> None:
+    """experiment.json: the command lines behind the folder, for `sar report` (one entry per invocation;
+    an ablation's under ``ablations``, the recipe's own under ``command``)."""
+    from datetime import UTC, datetime
+
+    from sar.report.collect import EXPERIMENT_FILE
+    from sar.train import write_json_atomically
+
+    path = root / EXPERIMENT_FILE
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    root.mkdir(parents=True, exist_ok=True)
+    invocation = {"command": command, "at": datetime.now(UTC).isoformat()}
+    record = {"recipe": recipe, "preset": preset, **old}
+    if name == recipe:
+        record.update(methods=methods, seeds=seeds, command=command)
+    else:
+        record["ablations"] = {**old.get("ablations", {}), name: command}
+    record["invocations"] = [*old.get("invocations", []), invocation]
+    write_json_atomically(path, record, indent=1)

@@ -1,0 +1,289 @@
+"""Run phases in dependency order on a backend: skip what is done, retry what died, show one progress line.
+
+One loop serves ``sar run`` (worker processes on this machine, :mod:`sar.experiments.runner`) and
+``sar sweep`` (the same, or Ray tasks on a cluster, :mod:`sar.sweep.raybackend`); a backend only starts
+phases and says how each ended. A phase whose worker died (killed, out of memory, node lost) or was told to
+stop by someone else is started again, up to ``retries`` times; a training run then continues from its last
+checkpoint (:func:`sar.train.train` resumes), so a retry repeats at most ``checkpoint_every`` samples and
+overwrites nothing the finished part wrote. A phase that raised is not retried: it would raise again.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any, Protocol
+
+from tqdm.auto import tqdm
+
+from sar.experiments.phases import Phase, TrainPhase
+from sar.train import RunInterrupted, checkpoint_step
+
+
+class Ending(StrEnum):
+    """How one attempt at a phase ended."""
+
+    DONE = "done"
+    FAILED = "failed"
+    """The phase raised (a bug or bad input): not retried."""
+    CRASHED = "crashed"
+    """Its worker died: killed, out of memory, node lost. Retried from the last checkpoint."""
+    INTERRUPTED = "interrupted"
+    """It checkpointed and stopped on request (SIGINT / SIGTERM / a Ray cancel)."""
+
+
+@dataclass(frozen=True)
+class Ended:
+    phase: Phase
+    ending: Ending
+    detail: str = ""
+
+
+class Backend(Protocol):
+    """Starts phases somewhere and reports how they ended; the scheduler decides what starts when."""
+
+    capacity: int | None
+    """Phases started at once (None: start every ready phase; the backend queues them)."""
+
+    def submit(self, phase: Phase, attempt: int) -> None: ...
+
+    def wait(self, timeout: float) -> list[Ended]:
+        """Phases that ended, waiting up to ``timeout`` seconds for the first."""
+        ...
+
+    def running(self) -> list[Phase]:
+        """Submitted phases that have started (a cluster may still be queueing the others)."""
+        ...
+
+    def interrupt(self) -> None:
+        """Ask every submitted phase to checkpoint and stop (queued ones are dropped)."""
+        ...
+
+
+# ---------------------------------------------------------------- one attempt, in the worker
+ATTEMPTS_FILE = "attempts.jsonl"
+
+
+def attempts_path(phase: Phase) -> Path:
+    """``attempts.jsonl`` beside the phase's log: one line when an attempt starts, one when it ends."""
+    return Path(phase.log_path).parent / ATTEMPTS_FILE
+
+
+def read_attempts(phase: Phase) -> list[dict[str, Any]]:
+    path = attempts_path(phase)
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _record(phase: Phase, entry: dict[str, Any]) -> None:
+    path = attempts_path(phase)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as f:
+        f.write(json.dumps({**entry, "at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}) + "\n")
+
+
+def run_attempt(
+    phase: Phase, attempt: int, *, threads: int, cores: list[int] | None = None, log_path: str | None = None
+) -> Ending:
+    """Run one attempt of ``phase`` in this (worker) process and record it in ``attempts.jsonl``.
+
+    Returns DONE or INTERRUPTED; anything the phase raises is recorded and raised again.
+    """
+    if log_path is not None:
+        Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+        log = open(log_path, "a", buffering=1)  # lives as long as the (single-use) worker process
+        os.dup2(log.fileno(), 1)
+        os.dup2(log.fileno(), 2)
+        sys.stdout = sys.stderr = log
+    if cores:
+        os.sched_setaffinity(0, cores)
+    import torch
+
+    torch.set_num_threads(max(1, threads))
+    run_dir = phase.run_dir if isinstance(phase, TrainPhase) else None
+    start = time.monotonic()
+    _record(
+        phase,
+        {
+            "attempt": attempt,
+            "event": "start",
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "from_step": (checkpoint_step(Path(run_dir)) or 0) if run_dir is not None else 0,
+        },
+    )
+
+    def end(ending: Ending, detail: str = "") -> Ending:
+        entry = {"attempt": attempt, "event": "end", "ending": ending.value}
+        _record(phase, {**entry, "wall_s": round(time.monotonic() - start, 1), "detail": detail})
+        return ending
+
+    try:
+        if not phase.done():  # another invocation may have finished it meanwhile
+            phase.run()
+    except (RunInterrupted, KeyboardInterrupt) as exc:
+        print(f"interrupted: {exc}", file=sys.stderr)
+        return end(Ending.INTERRUPTED, str(exc))
+    except BaseException as exc:
+        end(Ending.FAILED, f"{type(exc).__name__}: {exc}")
+        raise
+    return end(Ending.DONE)
+
+
+# ---------------------------------------------------------------- the loop, in the driver
+@dataclass
+class Outcome:
+    """What happened to each phase in one invocation."""
+
+    done: list[Phase]
+    skipped: list[Phase]
+    failed: list[Phase]
+    blocked: list[Phase]
+    pending: list[Phase] = field(default_factory=list)
+    """Not finished because the invocation was stopped (the next one resumes them)."""
+    tries: dict[Any, int] = field(default_factory=dict)
+    """Attempts started in this invocation, per phase key."""
+    details: dict[Any, str] = field(default_factory=dict)
+    """Why a phase failed or was retried, per phase key."""
+
+    def status(self, phase: Phase) -> str:
+        for name, group in (("done", self.done), ("already done", self.skipped), ("FAILED", self.failed),
+                            ("blocked", self.blocked), ("pending", self.pending)):  # fmt: skip
+            if any(p.key == phase.key for p in group):
+                return name
+        return "pending"
+
+
+def schedule(
+    phases: Sequence[Phase],
+    backend: Backend,
+    *,
+    desc: str = "sar run",
+    label: Callable[[Phase], str] = lambda p: str(p.key),
+    retries: int = 2,
+    poll_s: float = 1.0,
+    show_bar: bool = True,
+    where_failed: Callable[[Phase], str] = lambda p: "",
+) -> Outcome:
+    """Run ``phases`` on ``backend`` in dependency order and report what happened.
+
+    Raises:
+        RunInterrupted: SIGINT / SIGTERM arrived; the running phases checkpointed and stopped.
+    """
+    if retries < 0:
+        raise ValueError(f"retries must be >= 0; got {retries}")
+    keys = {p.key for p in phases}
+    finished = {p.key for p in phases if p.done()}
+    skipped = [p for p in phases if p.key in finished]
+    pending = [p for p in phases if p.key not in finished]
+    submitted: dict[Any, Phase] = {}
+    outcome = Outcome(done=[], skipped=skipped, failed=[], blocked=[])
+    failed_keys: set[Any] = set()
+    stop = {"requested": False}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        if not stop["requested"]:
+            tqdm.write(f"{desc}: stopping; running phases checkpoint first", file=sys.stderr)
+        stop["requested"] = True
+        backend.interrupt()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    bar = tqdm(
+        total=sum(p.steps for p in phases),
+        unit="step",
+        desc=desc,
+        disable=not show_bar,
+        mininterval=1.0 if sys.stderr.isatty() else 60.0,
+        # resumed runs count from their checkpoint, so steps/s and ETA measure this invocation only
+        initial=sum(p.steps for p in skipped) + sum(p.steps_done() for p in pending),
+    )
+
+    def start(phase: Phase) -> None:
+        outcome.tries[phase.key] = outcome.tries.get(phase.key, 0) + 1
+        attempt = len([a for a in read_attempts(phase) if a.get("event") == "start"]) + 1
+        backend.submit(phase, attempt)
+        submitted[phase.key] = phase
+
+    try:
+        while pending or submitted:
+            for phase in list(pending):
+                if stop["requested"] or (backend.capacity is not None and len(submitted) >= backend.capacity):
+                    break
+                needs = [n for n in phase.needs if n in keys]
+                if any(n in failed_keys for n in needs):
+                    pending.remove(phase)
+                    outcome.blocked.append(phase)
+                    failed_keys.add(phase.key)
+                    continue
+                if all(n in finished for n in needs):
+                    tqdm.write(f"start  {label(phase)}: {phase.describe()}", file=sys.stderr)
+                    pending.remove(phase)
+                    start(phase)
+            if not submitted:
+                if stop["requested"] or not pending:
+                    break
+                # everything left waits on something outside this plan that is not done
+                outcome.blocked.extend(pending)
+                pending.clear()
+                break
+            for ended in backend.wait(poll_s):
+                phase = ended.phase
+                del submitted[phase.key]
+                tries = outcome.tries[phase.key]
+                if ended.ending is Ending.DONE and phase.done():
+                    finished.add(phase.key)
+                    outcome.done.append(phase)
+                    tqdm.write(f"done   {label(phase)}", file=sys.stderr)
+                elif stop["requested"] and ended.ending in (Ending.INTERRUPTED, Ending.CRASHED):
+                    pending.append(phase)  # stopped on request: resumed by the next invocation
+                elif ended.ending in (Ending.INTERRUPTED, Ending.CRASHED) and tries <= retries:
+                    outcome.details[phase.key] = ended.detail
+                    step = isinstance(phase, TrainPhase) and checkpoint_step(phase.run_dir)
+                    since = f" from its checkpoint at step {step:,}" if step else " from the start"
+                    tqdm.write(
+                        f"retry  {label(phase)} ({tries}/{retries}){since}: {ended.ending.value}, "
+                        f"{ended.detail}",
+                        file=sys.stderr,
+                    )
+                    pending.insert(0, phase)
+                else:
+                    failed_keys.add(phase.key)
+                    outcome.failed.append(phase)
+                    detail = ended.detail or "it ended without writing its output"
+                    if ended.ending is not Ending.FAILED:
+                        detail = f"{ended.ending.value} {tries} times; last: {detail}"
+                    outcome.details[phase.key] = detail
+                    tqdm.write(f"FAILED {label(phase)}: {detail}{where_failed(phase)}", file=sys.stderr)
+            progress = sum(p.steps if p.key in finished else p.steps_done() for p in phases)
+            bar.update(max(progress - bar.n, 0))
+            running = backend.running()
+            latest = [
+                f"{label(p)} {p.latest()}" for p in running if getattr(p, "latest", None) and p.latest()
+            ]
+            queued = len(submitted) - len(running)
+            bar.set_postfix_str(
+                f"done {len(finished)}/{len(phases)} running {len(running)} failed {len(outcome.failed)} "
+                f"pending {len(pending) + queued}" + (f" | {'; '.join(latest)}" if latest else ""),
+                refresh=False,
+            )
+    finally:
+        bar.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    outcome.pending = list(pending)
+    if stop["requested"]:
+        stopped = RunInterrupted(
+            f"{len(pending)} phases not finished; run the same command again to resume them"
+        )
+        stopped.outcome = outcome  # type: ignore[attr-defined]
+        raise stopped
+    return outcome

@@ -1,0 +1,279 @@
+"""``sar sweep``: many experiments, methods, seeds and ablation values as one plan, on this machine or on a
+Ray cluster, resumable and tolerant of workers that die (docs/sweeps.md).
+
+The sweep keeps no state of its own beyond what its phases write: a phase is done when its output exists
+(:mod:`sar.experiments.phases`), so a re-invoked sweep skips it. ``OUT/sweeps/<name>/`` holds the spec as
+run, ``status.json`` (each phase's status, attempts and folder) and a lock against a second driver.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sar.experiments.phases import Phase, TrainPhase
+from sar.experiments.scheduler import Outcome, read_attempts, schedule
+from sar.sweep.spec import (
+    Resources,
+    RunSpec,
+    SpecError,
+    SweepSpec,
+    expand,
+    load_spec,
+    parse_grid,
+    parse_spec,
+)
+from sar.train import RunInterrupted, checkpoint_step
+
+__all__ = ["SpecError", "Sweep", "SweepSpec", "load_spec", "parse_grid", "parse_spec"]
+
+
+@dataclass
+class Sweep:
+    """A checked spec and its phases, ready to print or run."""
+
+    spec: SweepSpec
+    phases: list[Phase]
+    resources: dict[Any, Resources]
+    owner: dict[Any, RunSpec]
+
+    @classmethod
+    def of(cls, spec: SweepSpec) -> Sweep:
+        return cls(spec, *expand(spec))
+
+    def label(self, phase: Phase) -> str:
+        try:
+            return str(Path(phase.key).relative_to(self.spec.out))
+        except ValueError:
+            return str(phase.key)
+
+    def state(self, phase: Phase) -> str:
+        if phase.done():
+            return "done"
+        started = isinstance(phase, TrainPhase) and checkpoint_step(phase.run_dir) is not None
+        return "resume" if started else "todo"
+
+    def default_jobs(self) -> int:
+        """Local runs at once: this machine's CPUs over the CPUs one training run asks for."""
+        per = max(r.cpus for r in self.resources.values())
+        return max(1, int(len(os.sched_getaffinity(0)) // per))
+
+    def describe(self) -> list[str]:
+        """The plan, one line per phase: state, folder, what it does, what it waits for."""
+        train = [p for p in self.phases if isinstance(p, TrainPhase)]
+        done = sum(p.done() for p in self.phases)
+        entries = _plural(len(self.spec.runs), "entry", "entries")
+        lines = [
+            f"sweep {self.spec.name}: {entries}, {len(self.phases)} phases "
+            f"({len(train)} training runs, {sum(p.steps for p in train):,} samples) under {self.spec.out}; "
+            f"{done} done"
+        ]
+        for phase in self.phases:
+            res = self.resources[phase.key]
+            needs = [self.label(_Key(n)) for n in phase.needs]
+            after = f"; after {', '.join(needs)}" if needs else ""
+            ask = f"{res.cpus:g} CPU" + (f", {res.gpus:g} GPU" if res.gpus else "")
+            lines.append(f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()} [{ask}]{after}")
+        return lines
+
+    def table(self, outcome: Outcome | None) -> list[str]:
+        """Each phase's status, attempts in this invocation, and where its results (or its log) are."""
+        rows = [("status", "tries", "phase", "results")]
+        for phase in self.phases:
+            status = outcome.status(phase) if outcome else ("already done" if phase.done() else "pending")
+            tries = str(outcome.tries.get(phase.key, 0)) if outcome else "0"
+            where = str(phase.log_path) if status in ("FAILED",) else str(phase.key)
+            rows.append((status, tries, self.label(phase), where))
+        widths = [max(len(r[i]) for r in rows) for i in range(3)]
+        return ["  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True)) + "  " + r[3] for r in rows]
+
+    def write_status(self, outcome: Outcome | None, backend: str) -> Path:
+        from datetime import UTC, datetime
+
+        from sar.train import write_json_atomically
+
+        phases = []
+        for phase in self.phases:
+            phases.append(
+                {
+                    "phase": self.label(phase),
+                    "status": outcome.status(phase)
+                    if outcome
+                    else ("already done" if phase.done() else "pending"),
+                    "tries": outcome.tries.get(phase.key, 0) if outcome else 0,
+                    "attempts": len([a for a in read_attempts(phase) if a.get("event") == "start"]),
+                    "detail": outcome.details.get(phase.key, "") if outcome else "",
+                    "path": str(phase.key),
+                }
+            )
+        data = {
+            "name": self.spec.name,
+            "backend": backend,
+            "at": datetime.now(UTC).isoformat(),
+            "phases": phases,
+        }
+        return write_json_atomically(self.spec.state_dir / "status.json", data, indent=1)
+
+    def write_summaries(self, command: str) -> list[Path]:
+        """Each entry's results table (as ``sar run`` writes it) and its ``experiment.json`` record."""
+        from sar.experiments.summary import record_experiment, summarize, summary_path, write_csv
+
+        paths = []
+        for run in self.spec.runs:
+            root = self.spec.out / run.recipe / run.preset
+            methods = ",".join(run.methods) or "sar"
+            record_experiment(root, run.experiment, run.recipe, run.preset, methods, list(run.seeds), command)
+            rows = summarize(run.phases(self.spec.out))
+            paths.append(write_csv(rows, summary_path(root, run.experiment, run.recipe)))
+        return paths
+
+
+def _plural(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
+
+
+@dataclass(frozen=True)
+class _Key:
+    """A path as a phase-like object, for :meth:`Sweep.label`."""
+
+    key: Path
+
+
+@contextmanager
+def _sweep_lock(spec: SweepSpec) -> Iterator[None]:
+    spec.state_dir.mkdir(parents=True, exist_ok=True)
+    with open(spec.state_dir / ".lock", "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(
+                f"another `sar sweep {spec.name}` is running on {spec.out}; wait for it or stop it"
+            ) from None
+        yield
+
+
+def run_sweep(
+    sweep: Sweep,
+    *,
+    backend: str,
+    address: str | None,
+    jobs: int | None,
+    command: str,
+    echo: Callable[[str], None],
+    poll_s: float = 1.0,
+) -> Outcome | None:
+    """Run what is not done; returns None when everything already was. Writes status.json either way.
+
+    Raises:
+        RunInterrupted: SIGINT / SIGTERM; the running phases checkpointed (the next invocation resumes).
+    """
+    spec = sweep.spec
+    if all(p.done() for p in sweep.phases):
+        echo(f"sweep {spec.name}: all {len(sweep.phases)} phases are already done; nothing to run")
+        for line in sweep.table(None):
+            echo(line)
+        return None
+    with _sweep_lock(spec):
+        (spec.state_dir / "spec.yaml").write_text(yaml.safe_dump(spec.to_dict(), sort_keys=False))
+        if backend == "ray":
+            outcome = _on_ray(sweep, address or "local", poll_s, echo)
+        else:
+            from sar.experiments.runner import LocalBackend
+
+            jobs = jobs or sweep.default_jobs()
+            echo(f"sweep {spec.name}: local backend, {jobs} at once")
+            outcome = _scheduled(sweep, LocalBackend(jobs), poll_s, backend)
+        sweep.write_summaries(command)
+        status = sweep.write_status(outcome, backend)
+    for line in sweep.table(outcome):
+        echo(line)
+    echo(
+        f"sweep {spec.name}: {len(outcome.done)} phases done now, {len(outcome.skipped)} already done, "
+        f"{len(outcome.failed)} failed, {len(outcome.blocked)} blocked; status in {status}"
+    )
+    return outcome
+
+
+def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str) -> Outcome:
+    try:
+        return schedule(
+            sweep.phases,
+            backend,
+            desc=f"sweep {sweep.spec.name}",
+            label=sweep.label,
+            retries=sweep.spec.retries,
+            poll_s=poll_s,
+            where_failed=lambda p: f"; see {p.log_path}",
+        )
+    except RunInterrupted as stopped:
+        sweep.write_status(getattr(stopped, "outcome", None), name)
+        raise
+
+
+def _on_ray(sweep: Sweep, address: str, poll_s: float, echo: Callable[[str], None]) -> Outcome:
+    from sar.sweep.raybackend import RayBackend, check_nodes, connect
+
+    ray = connect(address)
+    try:
+        hosts = check_nodes(ray, sweep.spec.out)
+        cpus = ray.cluster_resources().get("CPU", 0)
+        gpus = ray.cluster_resources().get("GPU", 0)
+        too_big = [r for r in sweep.resources.values() if r.cpus > cpus or r.gpus > gpus]
+        if too_big:
+            raise ValueError(
+                f"a run asks for {too_big[0].cpus:g} CPU / {too_big[0].gpus:g} GPU but the cluster has "
+                f"{cpus:g} CPU / {gpus:g} GPU in all; lower resources in the spec"
+            )
+        names = ", ".join(sorted(set(hosts)))
+        echo(
+            f"sweep {sweep.spec.name}: Ray at {address}, {len(hosts)} nodes ({names}), "
+            f"{cpus:g} CPUs, {gpus:g} GPUs"
+        )
+        backend = RayBackend(ray, lambda p: sweep.resources[p.key], sweep.label)
+        return _scheduled(sweep, backend, poll_s, "ray")
+    finally:
+        ray.shutdown()
+
+
+def sweep_from_options(
+    experiment: str,
+    *,
+    preset: str | None,
+    seeds: str | None,
+    methods: str | None,
+    grid: Sequence[str],
+    out: Path | None,
+    name: str | None,
+) -> SweepSpec:
+    """The one-entry sweep that ``sar sweep EXPERIMENT [options]`` describes."""
+    entry: dict[str, Any] = {"experiment": experiment, **parse_grid(grid)}
+    if methods is not None:
+        entry["methods"] = methods
+    data: dict[str, Any] = {
+        "name": name or experiment,
+        "seeds": seeds if seeds is not None else "0",
+        "runs": [entry],
+    }
+    if preset is not None:
+        data["preset"] = preset
+    return parse_spec(data, source="command line", out=out)
+
+
+def load(spec: str, **options: Any) -> SweepSpec:
+    """SPEC as a YAML file (``preset``, ``seeds``, ``name`` and ``out`` options override its top-level keys)
+    or an experiment name with options."""
+    if spec.endswith((".yaml", ".yml")) or Path(spec).is_file():
+        if options.get("methods") is not None or options.get("grid"):
+            raise SpecError(
+                "--methods and --grid go with an experiment name; in a YAML file, put them in runs"
+            )
+        overrides = {k: options[k] for k in ("preset", "seeds", "name") if options.get(k) is not None}
+        return load_spec(Path(spec), out=options.get("out"), overrides=overrides)
+    return sweep_from_options(spec, **options)

@@ -1,0 +1,175 @@
+"""Phases as Ray tasks on a cluster (Ray core, not Ray Tune: see docs/sweeps.md for why).
+
+Each phase is one task in a fresh worker process (``max_calls=1``: a multi-hour training run leaves no
+memory or GPU state behind for the next), asking for the CPUs / GPUs of its :class:`Resources`; Ray places
+it on a node where they are free. Tasks write straight into the results folder, which must be one path
+that every node sees (a shared file system); :func:`check_nodes` refuses to start otherwise. Ray's own task
+retries are off (``max_retries=0``): the scheduler retries a phase whose worker died itself, so that it can
+say so and count the attempts (:func:`sar.experiments.scheduler.schedule`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import socket
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from sar.experiments.phases import Phase
+from sar.experiments.scheduler import Ended, Ending, read_attempts, run_attempt
+from sar.sweep.spec import Resources
+
+PROBE_TIMEOUT_S = 180.0
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray needs Ray: pip install -e '.[ray]' (on every node)") from None
+    return ray
+
+
+def source_digest() -> str:
+    """A hash of the installed ``sar`` package's source: every node must run the same code."""
+    import sar
+
+    digest = hashlib.sha256()
+    root = Path(sar.__file__).parent
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def _task(phase: Phase, attempt: int, threads: int, log_path: str) -> str:
+    return run_attempt(phase, attempt, threads=threads, log_path=log_path).value
+
+
+def _probe(marker: str) -> tuple[str, bool, str]:
+    return socket.gethostname(), Path(marker).is_file(), source_digest()
+
+
+def connect(address: str) -> Any:
+    """``ray.init`` an existing cluster (``ADDR`` as ``ray start`` printed it, or ``auto``), or ``local``: a
+    throwaway Ray instance on this machine that ends with the sweep."""
+    ray = _import_ray()
+    try:
+        ray.init(address=address, log_to_driver=False, logging_level="ERROR", configure_logging=True)
+    except ConnectionError as exc:
+        raise ValueError(
+            f"no Ray cluster at {address!r} ({exc}); start one with `ray start --head`"
+        ) from None
+    except Exception as exc:
+        if type(exc).__name__ == "AuthenticationError":
+            raise ValueError(
+                f"Ray cluster at {address!r} refused this machine's token: copy `ray get-auth-token` from "
+                "the head node to ~/.ray/auth_token (docs/sweeps.md)"
+            ) from None
+        raise
+    return ray
+
+
+def check_nodes(ray: Any, out: Path) -> list[str]:
+    """Run a tiny task on every node that has CPUs or GPUs: each must see ``out`` (a marker written here)
+    and run the same ``sar`` source as this machine. Returns the nodes' host names."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    out.mkdir(parents=True, exist_ok=True)
+    marker = out / f".sweep-probe-{uuid.uuid4().hex}"
+    marker.write_text("written by sar sweep on the driver; removed after the check\n")
+    probe = ray.remote(num_cpus=0, max_retries=1)(_probe)
+    try:
+        nodes = [
+            n
+            for n in ray.nodes()
+            if n.get("Alive") and (n["Resources"].get("CPU") or n["Resources"].get("GPU"))
+        ]
+        refs = [
+            probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)).remote(
+                str(marker)
+            )
+            for n in nodes
+        ]
+        try:
+            answers = ray.get(refs, timeout=PROBE_TIMEOUT_S)
+        except ray.exceptions.GetTimeoutError:
+            raise ValueError(
+                f"the cluster's nodes did not answer within {PROBE_TIMEOUT_S:.0f} s; check `ray status`"
+            ) from None
+    finally:
+        marker.unlink(missing_ok=True)
+    mine = source_digest()
+    for node, (host, sees, digest) in zip(nodes, answers, strict=True):
+        where = f"node {host} ({node['NodeManagerAddress']})"
+        if not sees:
+            raise ValueError(
+                f"{where} does not see {out}: put --out on a file system every node mounts, at the same path"
+            )
+        if digest != mine:
+            raise ValueError(
+                f"{where} runs another version of sar (source {digest}, here {mine}); install the same "
+                "commit on every node"
+            )
+    return [host for host, _, _ in answers]
+
+
+class RayBackend:
+    """Submits every ready phase as a Ray task; Ray queues them until their resources are free."""
+
+    capacity = None
+
+    def __init__(self, ray: Any, resources: Callable[[Phase], Resources], label: Callable[[Phase], str]):
+        self.ray = ray
+        self.resources = resources
+        self.label = label
+        self.remote = ray.remote(max_calls=1, max_retries=0)(_task)
+        self.refs: dict[Any, tuple[Phase, int]] = {}
+
+    def submit(self, phase: Phase, attempt: int) -> None:
+        res = self.resources(phase)
+        threads = max(1, int(res.cpus))
+        ref = self.remote.options(
+            num_cpus=res.cpus, num_gpus=res.gpus, name=f"sar:{self.label(phase)}"
+        ).remote(phase, attempt, threads, str(phase.log_path))
+        self.refs[ref] = (phase, attempt)
+
+    def wait(self, timeout: float) -> list[Ended]:
+        if not self.refs:
+            return []
+        ready, _ = self.ray.wait(list(self.refs), num_returns=1, timeout=timeout)
+        if ready:  # and whatever else has finished meanwhile
+            ready, _ = self.ray.wait(list(self.refs), num_returns=len(self.refs), timeout=0)
+        return [self._ended(ref) for ref in ready]
+
+    def _ended(self, ref: Any) -> Ended:
+        phase, _ = self.refs.pop(ref)
+        errors = self.ray.exceptions
+        try:
+            value = self.ray.get(ref)
+        except errors.TaskCancelledError:
+            return Ended(phase, Ending.INTERRUPTED, "cancelled")
+        except errors.RayTaskError as exc:  # the phase itself raised
+            cause = exc.cause if getattr(exc, "cause", None) is not None else exc
+            text = str(cause).strip().splitlines()
+            return Ended(phase, Ending.FAILED, f"{type(cause).__name__}: {text[-1] if text else ''}; see "
+                         f"{phase.log_path}")  # fmt: skip
+        except errors.RayError as exc:  # the worker or its node died, it ran out of memory, ...
+            first = str(exc).strip().splitlines()
+            return Ended(phase, Ending.CRASHED, f"{type(exc).__name__}: {first[0] if first else ''}")
+        return Ended(phase, Ending(value))
+
+    def running(self) -> list[Phase]:
+        """Submitted phases whose current attempt has written its start line (the rest are queued)."""
+        started = []
+        for phase, attempt in self.refs.values():
+            records = read_attempts(phase)
+            if any(r.get("event") == "start" and r.get("attempt") == attempt for r in records):
+                started.append(phase)
+        return started
+
+    def interrupt(self) -> None:
+        for ref in list(self.refs):
+            self.ray.cancel(ref, force=False)

@@ -1,0 +1,292 @@
+"""`sar sweep`: specs checked before anything starts (fast), and a smoke sweep of 4 tiny training runs on the
+local backend and on a real Ray cluster on loopback, with a Ray worker killed in the middle of a run."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sar.experiments.phases import EvalPhase, TrainPhase
+from sar.sweep import Sweep, load
+from sar.sweep.spec import SpecError, load_spec, parse_spec
+
+SMOKE4 = {
+    "name": "smoke4",
+    "preset": "smoke",
+    "seeds": [0],
+    # play, synergies, SAR-RL at phi 0.66 (the reorient run every ablation builds on), and SAR-RL at
+    # phi 0.33 and 1: four training runs, the last three after the one shared play run and fit
+    "runs": [{"experiment": "reorient-phi", "phi": [0.33, 1.0]}],
+}
+
+
+def _sar(*args: str, env: dict[str, str] | None = None, cwd: Path | None = None, timeout: float = 600):
+    return subprocess.run(
+        [sys.executable, "-m", "sar.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=timeout,
+    )
+
+
+def _write(path: Path, data: object) -> Path:
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+# ---------------------------------------------------------------- specs (fast)
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"runs": [{"experiment": "hand"}]}, "unknown experiment 'hand'; choose one of reorient, locomotion"),
+        ({"runs": [{"experiment": "reorient", "methods": ["sar", "ppo"]}]}, "unknown method 'ppo'"),
+        ({"runs": [{"experiment": "reorient", "phi": [0.5]}]}, r"\(reorient\): unknown parameter 'phi'"),
+        ({"runs": [{"experiment": "reorient-phi", "n": [5]}]}, "unknown parameter 'n'; valid: experiment"),
+        ({"runs": [{"experiment": "reorient-phi", "phi": [0.2, 1.5]}]}, r"phi: each value .* \[0, 1\]"),
+        ({"runs": [{"experiment": "reorient-first-last", "variant": ["middle"]}]}, "unknown value 'middle'"),
+        ({"preset": "fast"}, "unknown preset 'fast'; choose one of smoke, quick, paper"),
+        ({"seeds": [0, "one"]}, "seeds must be a list of integers"),
+        ({"seeds": [1, 1]}, "seeds repeat"),
+        ({"resources": {"cpus": 0}}, r"resources.cpus must be > 0"),
+        ({"resources": {"tpus": 1}}, "unknown parameter 'tpus'"),
+        ({"retries": -1}, "retries must be an integer >= 0"),
+        ({"workers": 4}, "unknown parameter 'workers'; valid: name, out, preset"),
+        ({"runs": []}, "runs must be a non-empty list"),
+        ({"name": "a b"}, "must be letters, digits"),
+    ],
+)
+def test_a_bad_spec_is_refused_with_the_field_and_the_fix(change, message):
+    with pytest.raises(SpecError, match=message):
+        parse_spec({**SMOKE4, **change})
+
+
+def test_a_bad_spec_is_refused_before_anything_starts(tmp_path):
+    out = tmp_path / "results"
+    bad = _write(tmp_path / "bad.yaml", {**SMOKE4, "runs": [*SMOKE4["runs"], {"experiment": "legs"}]})
+    done = _sar("sweep", str(bad), "--out", str(out), timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        f"sar: error: {bad}: runs[1]: unknown experiment 'legs'; choose one of reorient, locomotion, "
+        "reorient-phi, reorient-phi-posthoc, reorient-first-last, reorient-random, reorient-decoding"
+    ]
+    assert not out.exists()  # nothing planned, written or started
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("runs:\n  - experiment: reorient\n   methods: [sar]\n")
+    with pytest.raises(SpecError, match=r"not valid YAML at line 3"):
+        load_spec(broken)
+    assert _sar("sweep", str(tmp_path / "none.yaml"), timeout=120).returncode == 2
+    option = _sar("sweep", "reorient-random", "--grid", "phi=0.5", "--out", str(out), timeout=120)
+    assert option.returncode == 2 and "unknown parameter 'phi'" in option.stderr and not out.exists()
+
+
+def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):
+    spec = parse_spec(
+        {
+            "preset": "smoke",
+            "seeds": [0, 1],
+            "runs": [
+                {"experiment": "reorient", "methods": ["sar", "e2e"], "transfer": False},
+                {"experiment": "reorient-phi", "phi": [0.0, 0.66, 1.0], "resources": {"cpus": 2}},
+            ],
+        },
+        out=tmp_path,
+    )
+    sweep = Sweep.of(spec)
+    keys = [p.key for p in sweep.phases]
+    assert len(keys) == len(set(keys))
+    plays = [p for p in sweep.phases if isinstance(p, TrainPhase) and p.config.method.value == "play"]
+    assert [p.key.relative_to(tmp_path) for p in plays] == [
+        Path(f"reorient/smoke/seed{s}/play") for s in (0, 1)
+    ]
+    # phi 0.66 is the reorient run itself: planned once, not again under ablations/
+    phi_runs = {p.key.name for p in sweep.phases if "ablations" in p.key.parts and isinstance(p, TrainPhase)}
+    assert phi_runs == {"phi-0", "phi-1"}
+    position = {k: i for i, k in enumerate(keys)}
+    for phase in sweep.phases:
+        assert all(position[n] < position[phase.key] for n in phase.needs if n in position)
+    # resources: the phi entry's training runs ask for 2 CPUs, the shared ones keep the first entry's 1
+    assert sweep.resources[tmp_path / "reorient/smoke/seed0/ablations/phi/phi-1"].cpus == 2
+    assert sweep.resources[tmp_path / "reorient/smoke/seed0/play"].cpus == 1
+    assert all(sweep.resources[p.key].cpus == 1 for p in sweep.phases if isinstance(p, EvalPhase))
+    # the spec as run names every default
+    written = spec.to_dict()
+    assert written["runs"][0]["methods"] == ["sar", "e2e"] and written["runs"][1]["phi"] == [0.0, 0.66, 1.0]
+    # the command-line form of one entry
+    one = load("reorient-phi", preset="smoke", seeds="0,1", methods=None, grid=["phi=0.2,1"], out=tmp_path,
+               name=None)  # fmt: skip
+    assert one.runs[0].grid == (0.2, 1.0) and one.runs[0].seeds == (0, 1) and one.name == "reorient-phi"
+
+
+# ---------------------------------------------------------------- real runs, real Ray (slow)
+RAY = str(Path(sys.executable).parent / "ray")  # the CLI installed beside this Python
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    """`ray start --head` on 127.0.0.1 with 2 CPUs (two worker processes at once), token authentication on,
+    as a user would start it; stopped (SIGTERM to the blocking `ray start`) when the module ends."""
+    pytest.importorskip("ray")
+    temp = tempfile.mkdtemp(prefix="sar-ray-", dir="/tmp")  # Ray's socket paths must stay short
+    env = {
+        **os.environ,
+        "RAY_AUTH_TOKEN": secrets.token_hex(32),
+        # Ray replaces 127.0.0.1 with the machine's outward address unless told that this is a one-machine
+        # cluster; with this every Ray process listens on loopback only
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+    }
+    port = _free_port()
+    head = subprocess.Popen(
+        [RAY, "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
+         "--num-gpus=0", "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+    )  # fmt: skip
+    address = f"127.0.0.1:{port}"
+    deadline = time.time() + 120
+    while True:
+        check = subprocess.run([RAY, "status", f"--address={address}"], capture_output=True, env=env)
+        if check.returncode == 0:
+            break
+        if head.poll() is not None or time.time() > deadline:
+            head.kill()
+            pytest.fail(f"ray start failed: {head.stdout.read() if head.stdout else ''}"[-3000:])
+        time.sleep(1)
+    yield address, env
+    head.send_signal(signal.SIGTERM)
+    try:
+        head.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        head.kill()
+
+
+def _files(root: Path) -> set[str]:
+    """Every file under ``root``, TensorBoard event files by folder only (their names hold time and pid)."""
+    names = set()
+    for path in root.rglob("*"):
+        if path.is_file():
+            rel = path.relative_to(root)
+            names.add(str(rel.parent / "events.out.tfevents") if rel.parent.name == "tb" else str(rel))
+    return names
+
+
+def _attempts(run: Path) -> list[dict]:
+    return [json.loads(line) for line in (run / "attempts.jsonl").read_text().splitlines()]
+
+
+def _train_dirs(root: Path) -> list[Path]:
+    return sorted(p.parent for p in root.rglob("config.yaml"))
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    here = tmp_path_factory.mktemp("local")
+    spec = _write(here / "smoke4.yaml", SMOKE4)
+    done = _sar("sweep", str(spec), "--out", str(here / "out"), "--jobs", "2")
+    assert done.returncode == 0, done.stderr[-3000:]
+    return here / "out", done
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_local_sweep_runs_every_phase_once_and_a_rerun_does_nothing(local_sweep):
+    out, done = local_sweep
+    runs = _train_dirs(out)
+    assert len(runs) == 4
+    for run in runs:
+        assert json.loads((run / "done.json").read_text())["num_timesteps"] == 600
+        assert [a["event"] for a in _attempts(run)] == ["start", "end"]
+    status = json.loads((out / "sweeps" / "smoke4" / "status.json").read_text())
+    assert {p["status"] for p in status["phases"]} == {"done"} and len(status["phases"]) == 8
+    assert re.search(r"done \d/8 running \d failed 0 pending \d", done.stderr)  # the live line
+    assert (out / "reorient" / "smoke" / "summary-reorient-phi.csv").is_file()
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    again = _sar("sweep", str(out.parent / "smoke4.yaml"), "--out", str(out), "--jobs", "2")
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "all 8 phases are already done; nothing to run" in again.stdout
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before  # nothing touched
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_ray_sweep_survives_a_killed_worker_and_matches_the_local_sweep(ray_cluster, local_sweep, tmp_path):
+    address, env = ray_cluster
+    local, _ = local_sweep
+    spec = _write(tmp_path / "smoke4.yaml", SMOKE4)
+    out = tmp_path / "out"
+    log = (tmp_path / "sweep.out").open("w+"), (tmp_path / "sweep.err").open("w+")  # no pipe to fill up
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "sar.cli", "sweep", str(spec), "--out", str(out), "--backend", "ray",
+         "--address", address],
+        stdout=log[0], stderr=log[1], text=True, env=env,
+    )  # fmt: skip
+    # kill the Ray worker process of the first SAR-RL run seen between its checkpoint and its end
+    victim, at, deadline = None, 0, time.time() + 400
+    while victim is None and sweep.poll() is None and time.time() < deadline:
+        for state in sorted(out.glob("reorient/smoke/seed0/**/checkpoint/state.json")):
+            run_dir = state.parent.parent
+            try:
+                at = json.loads(state.read_text())["num_timesteps"]
+            except (OSError, ValueError):  # being renamed into place
+                continue
+            if "play" in run_dir.parts or at >= 600 or not (run_dir / "attempts.jsonl").is_file():
+                continue
+            os.kill(_attempts(run_dir)[0]["pid"], signal.SIGKILL)
+            victim = run_dir
+            break
+        time.sleep(0.05)
+    sweep.wait(timeout=600)
+    stderr = (tmp_path / "sweep.err").read_text()
+    assert victim is not None, f"no run was caught between checkpoint and end\n{stderr[-3000:]}"
+    assert sweep.returncode == 0, stderr[-3000:]
+    label = victim.relative_to(out)
+    assert re.search(
+        rf"retry  {re.escape(str(label))} \(1/2\) from its checkpoint at step {at}: crashed", stderr
+    )
+    # every run finished exactly once; the killed one resumed from its checkpoint in a second attempt
+    for run in _train_dirs(out):
+        records = _attempts(run)
+        ends = [r for r in records if r["event"] == "end"]
+        assert [r["ending"] for r in ends] == ["done"], run
+        starts = [r for r in records if r["event"] == "start"]
+        if run == victim:
+            assert [(s["attempt"], s["from_step"]) for s in starts] == [(1, 0), (2, at)] and at == 300
+        else:
+            assert len(starts) == 1, run
+        assert json.loads((run / "done.json").read_text())["num_timesteps"] == 600
+        steps = [float(line.split(",")[0]) for line in (run / "metrics.csv").read_text().splitlines()[1:]]
+        assert steps == sorted(set(steps))  # no row twice: the retry dropped what it repeats
+    status = json.loads((out / "sweeps" / "smoke4" / "status.json").read_text())
+    assert {p["status"] for p in status["phases"]} == {"done"}
+    assert {p["phase"]: p["tries"] for p in status["phases"]}[str(label)] == 2
+    # the same run directories as the local sweep: files, configs (up to the results root), seeds, and
+    # (deterministic on CPU) the same evaluation results
+    assert _files(out) == _files(local)
+    for run in _train_dirs(local):
+        mine = (out / run.relative_to(local) / "config.yaml").read_text().replace(str(out), "ROOT")
+        assert mine == (run / "config.yaml").read_text().replace(str(local), "ROOT")
+    for result in local.rglob("eval/*.json"):
+        if victim in (out / result.relative_to(local)).parents:
+            continue  # resumed with freshly seeded envs (sar.train): a different, equally valid run
+        assert json.loads((out / result.relative_to(local)).read_text()) == json.loads(result.read_text())
+    # and a finished sweep re-invoked on the cluster does nothing (it does not even connect)
+    again = _sar("sweep", str(spec), "--out", str(out), "--backend", "ray", "--address", address, env=env)
+    assert again.returncode == 0 and "already done; nothing to run" in again.stdout
