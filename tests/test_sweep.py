@@ -81,7 +81,9 @@ def test_a_bad_spec_is_refused_before_anything_starts(tmp_path):
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
         f"sar: error: {bad}: runs[1]: unknown experiment 'legs'; choose one of reorient, locomotion, "
-        "reorient-phi, reorient-phi-posthoc, reorient-first-last, reorient-random, reorient-decoding"
+        "shadowhand-transfer, shadowhand-reorient, humanoid, reorient-phi, reorient-phi-posthoc, "
+        "reorient-first-last, "
+        "reorient-random, reorient-decoding"
     ]
     assert not out.exists()  # nothing planned, written or started
     broken = tmp_path / "broken.yaml"

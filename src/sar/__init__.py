@@ -2,16 +2,19 @@
 
 Fit muscle synergies on activations recorded from a "play" policy (:class:`SynergyBasis`), then let RL act
 in synergy space (:class:`SynergyActionWrapper`). Importing ``sar`` does one thing beyond defining names: it
-registers the RealWorldObjs gymnasium ids (:mod:`sar.realobjs`; nothing is loaded until an env is made).
+registers gymnasium ids, the RealWorldObjs (:mod:`sar.realobjs`) and the Shadow Hand's capsule and cylinder
+tasks (:mod:`sar.robots`); nothing is loaded until an env is made.
 """
 
 from sar import realobjs as _realobjs
+from sar import robots as _robots
 from sar.activations import ActivationSet, Probe, probe_for, record_activations
 from sar.actuation import ActionTransform, probe_transform
 from sar.synergies import Decoding, Space, SynergyBasis, n_for_vaf, vaf_curve
 from sar.wrappers import SynergyActionWrapper, blend
 
 _realobjs.register()
+_robots.register()
 
 __version__ = "0.1.0"
 

@@ -397,8 +397,9 @@ def run(
     experiment: Annotated[
         str,
         typer.Argument(
-            help="reorient, locomotion, or an ablation: reorient-phi, reorient-phi-posthoc, "
-            "reorient-first-last, reorient-random, reorient-decoding"
+            help="reorient, locomotion, shadowhand-transfer, shadowhand-reorient, humanoid, or an ablation: "
+            "reorient-phi, "
+            "reorient-phi-posthoc, reorient-first-last, reorient-random, reorient-decoding"
         ),
     ],
     preset: Annotated[str, typer.Option(help="budget: smoke (CI), quick (~2 h per method here), paper")] = (
@@ -454,7 +455,7 @@ def run(
     outcome = execute(phases, jobs, root=root)
     rows = summarize(phases)
     path = write_csv(rows, summary_path(root, experiment, recipe.name))
-    _echo("success at any step (reorientation) / distance walked in m (locomotion), per eval env:")
+    _echo(f"{headline_metric(recipe.name).replace('_', ' ')} per run and eval env:")
     _echo(format_table(rows, headline_metric(recipe.name)))
     _echo(
         f"{len(outcome.done)} phases done now, {len(outcome.skipped)} already done, "

@@ -38,19 +38,24 @@ def env_id(env: gym.Env) -> str:
 
 
 def make_env(name: str, **kwargs: Any) -> gym.Env:
-    """``gymnasium.make(name)``, registering MyoSuite's ``myo*`` ids first.
+    """``gymnasium.make(name)``, registering MyoSuite's ``myo*`` ids (and gymnasium-robotics' for a Shadow
+    Hand id, with its mujoco 4 shim) first; a goal-based robot env comes with its dict observation flattened
+    and ``info['solved']`` from ``is_success`` (:func:`sar.robots.adapt`).
 
     Raises:
         ValueError: the id is not registered (the message names it).
     """
     import myosuite  # noqa: F401  (importing registers the myo* ids)
 
+    from sar import robots
+
+    robots.prepare(name)
     route_mujoco_warnings()
     with warnings.catch_warnings():
         # MyoSuite 3.0 compiles its models from specs and warns about an empty prefix on every make.
         warnings.filterwarnings("ignore", message="Attaching a spec with an empty prefix")
         try:
-            return gym.make(name, **kwargs)
+            return robots.adapt(gym.make(name, **kwargs))
         except gym.error.Error as exc:
             raise ValueError(f"cannot make env {name!r}: {exc}") from exc
 
@@ -61,6 +66,9 @@ def check_env_id(name: str) -> str:
 
     import myosuite  # noqa: F401  (importing registers the myo* ids)
 
+    from sar import robots
+
+    robots.prepare(name)
     if name in gym.registry:
         return name
     close = difflib.get_close_matches(name, list(gym.registry), n=5, cutoff=0.6)

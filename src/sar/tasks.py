@@ -69,6 +69,38 @@ TASKS: dict[str, TaskSpec] = dict(
         ),
         _spec("walk-hilly", "myoLegHillyTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
         _spec("walk-stairs", "myoLegStairTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
+        _spec(
+            "shadow-egg", "HandManipulateEggRotate-v1", Family.ROBOT, Metric.SUCCESS, "Shadow Hand play: egg"
+        ),
+        _spec(
+            "shadow-capsule",
+            "sarShadowCapsuleRotate-v0",
+            Family.ROBOT,
+            Metric.SUCCESS,
+            "Shadow Hand: capsule (sar.robots)",
+        ),
+        _spec(
+            "shadow-cylinder",
+            "sarShadowCylinderRotate-v0",
+            Family.ROBOT,
+            Metric.SUCCESS,
+            "Shadow Hand: cylinder (sar.robots)",
+        ),
+        _spec(
+            "shadow-reorient8",
+            "sarShadowReorient8-v0",
+            Family.ROBOT,
+            Metric.SUCCESS,
+            "Shadow Hand play: 2 x 4 objects (sar.robots)",
+        ),
+        _spec(
+            "shadow-reorient100",
+            "sarShadowReorient100-v0",
+            Family.ROBOT,
+            Metric.SUCCESS,
+            "Shadow Hand train: 25 x 4 objects (sar.robots)",
+        ),
+        _spec("humanoid", "Humanoid-v5", Family.ROBOT, Metric.RETURN, "play and train (the paper's v2)"),
     ]
 )
 _BY_ENV_ID = {spec.env_id: spec for spec in TASKS.values()}

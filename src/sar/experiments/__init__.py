@@ -1,12 +1,15 @@
-"""Paper experiments as recipes with budget presets, planned into phases and run on this machine."""
+"""Paper experiments as recipes with budget presets, planned into phases and run here or on a cluster."""
 
 from __future__ import annotations
 
 from sar.experiments.locomotion import LOCOMOTION
 from sar.experiments.recipe import Budget, Recipe, parse_methods, plan, total_samples
 from sar.experiments.reorient import REORIENT
+from sar.experiments.robots import HUMANOID_RECIPE, SHADOWHAND_REORIENT, SHADOWHAND_TRANSFER
 
-RECIPES: dict[str, Recipe] = {r.name: r for r in (REORIENT, LOCOMOTION)}
+RECIPES: dict[str, Recipe] = {
+    r.name: r for r in (REORIENT, LOCOMOTION, SHADOWHAND_TRANSFER, SHADOWHAND_REORIENT, HUMANOID_RECIPE)
+}
 
 
 def get_recipe(name: str) -> Recipe:

@@ -184,8 +184,13 @@ def summary_path(root: Path, experiment: str, recipe: str) -> Path:
 
 
 def headline_metric(recipe: str) -> str:
-    """The column a results table shows: metres walked for locomotion, success at any step otherwise."""
-    return "distance_m" if recipe == "locomotion" else "success_any"
+    """The column a results table shows: the train env's metric (success at any step, metres walked, or
+    return)."""
+    from sar.experiments import get_recipe
+    from sar.tasks import Metric
+
+    metric = task_for_env(get_recipe(recipe).train_env).metric
+    return {Metric.SUCCESS: "success_any", Metric.DISTANCE: "distance_m", Metric.RETURN: "return"}[metric]
 
 
 def record_experiment(

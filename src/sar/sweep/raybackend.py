@@ -99,6 +99,13 @@ def check_nodes(ray: Any, out: Path) -> list[str]:
             raise ValueError(
                 f"the cluster's nodes did not answer within {PROBE_TIMEOUT_S:.0f} s; check `ray status`"
             ) from None
+        except ray.exceptions.RayError as exc:  # e.g. a node without sar installed
+            cause = getattr(exc, "cause", None) or exc
+            first = str(cause).strip().splitlines()
+            raise ValueError(
+                f"a node could not run sar ({type(cause).__name__}: {first[-1] if first else ''}); install "
+                "the same sar commit on every node (docs/sweeps.md)"
+            ) from None
     finally:
         marker.unlink(missing_ok=True)
     mine = source_digest()

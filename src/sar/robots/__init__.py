@@ -1,0 +1,73 @@
+"""Robots beyond physiology (paper, Sec. "Extending SAR beyond physiological control"): the Shadow Hand of
+gymnasium-robotics and gymnasium's Humanoid. Synergies are coordinated joint targets or torques here: the
+activation probe records the applied actions (:func:`sar.activations.probe_for`) and the synergy wrapper
+blends within the env's own action bounds (:mod:`sar.wrappers`).
+
+``import sar`` registers the Shadow Hand variants by name only (gymnasium-robotics is imported when one is
+made); :func:`adapt` is what :func:`sar.envs.make_env` applies to every goal-based robot env.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+SHADOW_VARIANTS = {"capsule": "sarShadowCapsuleRotate-v0", "cylinder": "sarShadowCylinderRotate-v0"}
+SHADOW_REORIENT = {"8": "sarShadowReorient8-v0", "100": "sarShadowReorient100-v0"}
+SHADOW_PLAY = "HandManipulateEggRotate-v1"
+HUMANOID = "Humanoid-v5"
+
+
+def is_shadow(env_id: str) -> bool:
+    return (
+        env_id.startswith("HandManipulate")
+        or env_id in SHADOW_VARIANTS.values()
+        or env_id in SHADOW_REORIENT.values()
+    )
+
+
+def register() -> None:
+    """The Shadow Hand variants of HandManipulateEggRotate-v1 (its kwargs and 100-step episodes)."""
+    task = {"target_position": "ignore", "target_rotation": "xyz"}
+    entries = [(env_id, "ShadowGeometryEnv", {"geometry": g}) for g, env_id in SHADOW_VARIANTS.items()]
+    entries += [(env_id, "ShadowReorientEnv", {"objects": n}) for n, env_id in SHADOW_REORIENT.items()]
+    for env_id, cls, kwargs in entries:
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point=f"sar.robots.shadow:{cls}",
+                kwargs={**kwargs, **task},
+                max_episode_steps=100,
+            )
+
+
+def prepare(env_id: str) -> None:
+    """Before ``gym.make``: register gymnasium-robotics' ids (with the mujoco 4 shim) for a Shadow Hand id."""
+    if is_shadow(env_id):
+        from sar.robots.compat import import_gymnasium_robotics
+
+        try:
+            import_gymnasium_robotics()
+        except ImportError:
+            raise ValueError(f"{env_id} needs gymnasium-robotics: pip install -e '.[robots]'") from None
+
+
+class GoalTaskAdapter(gym.Wrapper):
+    """A goal-based robot env as the rest of sar sees an env: the dict observation flattened into one
+    vector (gymnasium's ``FlattenObservation``: achieved_goal, desired_goal, observation), and
+    ``info['solved']`` set from the env's ``info['is_success']`` (the paper's success for the Shadow Hand)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(gym.wrappers.FlattenObservation(env))
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["solved"] = bool(np.asarray(info.get("is_success", 0.0)).item() > 0.5)
+        return obs, reward, terminated, truncated, info
+
+
+def adapt(env: gym.Env) -> gym.Env:
+    """:class:`GoalTaskAdapter` around an env with a dict observation space; other envs unchanged."""
+    return GoalTaskAdapter(env) if isinstance(env.observation_space, gym.spaces.Dict) else env

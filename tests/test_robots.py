@@ -1,0 +1,172 @@
+"""Robots (sar.robots): the gymnasium-robotics shim on its failing call, the Shadow Hand variants, synergy
+wrappers on robot action spaces (N and N + O actions, bounds that are not [-1, 1]), and the robot recipes'
+smoke runs end to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from sar import SynergyActionWrapper, SynergyBasis, record_activations
+from sar.activations import Probe
+from sar.envs import make_env
+from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS
+from sar.robots.compat import _MujocoWithIntJointTypes, joint_type_check_fails
+
+ROBOT_ENVS = (SHADOW_PLAY, *SHADOW_VARIANTS.values(), *SHADOW_REORIENT.values(), HUMANOID)
+
+
+def test_the_shim_mends_get_joint_qpos_and_only_that(monkeypatch):
+    import mujoco
+    from gymnasium_robotics.utils import mujoco_utils
+
+    make_env(SHADOW_PLAY).close()  # applies the shim where it is needed
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><joint name='free' type='free'/><geom size='.1'/></body>"
+        "<body pos='1 0 0'><joint name='hinge' type='hinge'/><geom size='.1'/></body></worldbody></mujoco>"
+    )
+    data = mujoco.MjData(model)
+    data.qpos[:] = np.arange(model.nq)
+    if joint_type_check_fails():  # mujoco 4: the library as released fails on a hinge joint
+        assert isinstance(mujoco_utils.mujoco, _MujocoWithIntJointTypes)
+        with monkeypatch.context() as m:
+            m.setattr(mujoco_utils, "mujoco", mujoco)
+            with pytest.raises(AssertionError):
+                mujoco_utils.get_joint_qpos(model, data, "hinge")
+    assert mujoco_utils.get_joint_qpos(model, data, "free").tolist() == [0, 1, 2, 3, 4, 5, 6]
+    assert mujoco_utils.get_joint_qpos(model, data, "hinge").tolist() == [7]
+    assert mujoco_utils.get_joint_qvel(model, data, "free").shape == (6,)
+    mujoco_utils.set_joint_qpos(model, data, "hinge", 0.5)
+    assert data.qpos[7] == 0.5
+    # every other name is the real module's
+    assert mujoco_utils.mujoco.mj_name2id is mujoco.mj_name2id
+    assert mujoco_utils.mujoco.mjtJoint.mjJNT_HINGE == int(mujoco.mjtJoint.mjJNT_HINGE)
+
+
+@pytest.mark.myosuite
+def test_shadow_variants_change_only_the_object_and_target():
+    import mujoco
+
+    egg = make_env(SHADOW_PLAY).unwrapped
+    for geometry, env_id in SHADOW_VARIANTS.items():
+        env = make_env(env_id).unwrapped
+        assert env.model.nbody == egg.model.nbody and env.model.nu == egg.model.nu == 20
+        for name in ("object", "target"):
+            kind = int(env.model.geom(name).type[0])
+            assert kind == int(getattr(mujoco.mjtGeom, f"mjGEOM_{geometry.upper()}"))
+        others = [i for i in range(egg.model.ngeom) if egg.model.geom(i).name not in ("object", "target")]
+        assert np.array_equal(env.model.geom_size[others], egg.model.geom_size[others])
+
+
+@pytest.mark.myosuite
+def test_shadow_reorient_draws_an_object_per_episode_from_the_seed():
+    from sar.robots.shadow import EGG_MASS, SCALE
+
+    env = make_env(SHADOW_REORIENT["8"])
+    base = env.unwrapped
+    assert len(base.objects) == 8 and {t for t, _ in base.objects} == {3, 4, 5, 6}
+
+    def draws(seed: int) -> list[int]:
+        env.reset(seed=seed)
+        out = []
+        for _ in range(12):
+            env.reset()
+            gid = base.model.geom("object").id
+            kind, size = base.objects[base.object_index]
+            assert int(base.model.geom_type[gid]) == kind and np.allclose(base.model.geom_size[gid], size)
+            assert np.isclose(base.model.body("object").mass[0], EGG_MASS)
+            out.append(base.object_index)
+        return out
+
+    first = draws(3)
+    assert first == draws(3) and first != draws(4) and len(set(first)) > 3
+    # the paper's table scaled: MyoSuite's smallest pretraining box (1.7 cm half-size) x SCALE
+    assert min(s[0] for t, s in base.objects if t == 6) == pytest.approx(0.017 * SCALE)
+    assert len(make_env(SHADOW_REORIENT["100"]).unwrapped.objects) == 100
+
+
+@pytest.mark.myosuite
+@pytest.mark.parametrize("env_id", ROBOT_ENVS)
+def test_robot_envs_step_with_n_and_n_plus_o_synergy_actions(env_id):
+    # enough frames for FastICA: a random humanoid falls within ~20 steps, the hand's episodes are 100
+    acts = record_activations(env_id, policy="random", episodes=40 if env_id == HUMANOID else 3, seed=0)
+    assert acts.probe is Probe.ACTION
+    env = make_env(env_id)
+    space = env.action_space
+    assert acts.frames.min() >= space.low.min() - 1e-6 and acts.frames.max() <= space.high.max() + 1e-6
+    basis = SynergyBasis.fit(acts.frames, n_synergies=5, seed=0)
+    for phi, dims in ((1.0, 5), (0.66, 5 + space.shape[0])):
+        wrapped = SynergyActionWrapper(make_env(env_id), basis, phi=phi, decoding="direct")
+        assert wrapped.action_space.shape == (dims,)
+        obs, _ = wrapped.reset(seed=1)
+        assert obs.shape == env.observation_space.shape  # the Shadow Hand's dict observation, flattened
+        for _ in range(5):
+            obs, _, terminated, truncated, info = wrapped.step(wrapped.action_space.sample())
+            if terminated or truncated:
+                break
+        if env_id != HUMANOID:
+            assert isinstance(info["solved"], bool) and "is_success" in info
+        wrapped.close()
+    env.close()
+
+
+@pytest.mark.myosuite
+def test_the_blend_keeps_the_humanoids_torques_inside_their_bounds():
+    class Received(gym.Wrapper):
+        def step(self, action):
+            self.last = np.array(action)
+            return self.env.step(action)
+
+    acts = record_activations(HUMANOID, policy="random", episodes=40, seed=0)
+    basis = SynergyBasis.fit(acts.frames, n_synergies=8, seed=0)
+    inner = Received(make_env(HUMANOID))
+    low, high = inner.action_space.low, inner.action_space.high
+    assert np.allclose(low, -0.4) and np.allclose(high, 0.4)
+    env = SynergyActionWrapper(inner, basis, phi=0.66, decoding="direct")
+    env.reset(seed=0)
+    seen = []
+    for action in (np.ones(env.action_space.shape), -np.ones(env.action_space.shape)):
+        env.step(action.astype(np.float32))
+        seen.append(inner.last)
+    seen = np.array(seen)
+    assert np.all(seen >= low - 1e-9) and np.all(seen <= high + 1e-9)
+    # a_O = +-1 is the bound itself: the task-specific half maps [-1, 1] onto [low, high]
+    task = np.zeros(env.action_space.shape, np.float32)
+    task[8:] = 1.0
+    env.phi = 0.0
+    env.step(task)
+    assert np.allclose(inner.last, high)
+    env.close()
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("recipe", "methods", "runs"),
+    [
+        ("humanoid", "sar,e2e", ("sar", "e2e")),
+        ("shadowhand-transfer", "sar,e2e", ("sar", "e2e", "transfer/sarShadowCylinderRotate-v0/sar")),
+        ("shadowhand-reorient", "sar,e2e", ("sar", "e2e")),
+    ],
+)
+def test_robot_recipes_run_at_the_smoke_preset(recipe, methods, runs, tmp_path):
+    done = subprocess.run(
+        [sys.executable, "-m", "sar.cli", "run", recipe, "--preset", "smoke", "--methods", methods,
+         "--out", str(tmp_path), "--jobs", "2"],
+        capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    seed = tmp_path / recipe / "smoke" / "seed0"
+    fit = json.loads((seed / "synergies" / "fit.json").read_text())
+    assert fit["n_synergies"] == (8 if recipe == "humanoid" else 10)
+    for run in runs:
+        assert json.loads((seed / run / "done.json").read_text())["num_timesteps"] > 0
+        assert list((seed / run / "eval").glob("*.json"))
+    basis = SynergyBasis.load(seed / "sar" / "synergies.npz")
+    assert basis.n_muscles == (17 if recipe == "humanoid" else 20)
+    assert (tmp_path / recipe / "smoke" / "summary.csv").is_file()
