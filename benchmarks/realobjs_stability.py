@@ -10,13 +10,12 @@ by a drop, and env steps per second. Prints JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from throughput import machine  # the benchmarks' one machine description
+from throughput import emit, machine  # the benchmarks' machine description and JSON output
 
 
 def measure(env_id: str, episodes: int) -> dict[str, float | int]:
@@ -69,11 +68,7 @@ def main() -> None:
         "action": "uniform random in the action space, seeded per episode",
         "envs": {env_id: measure(env_id, args.episodes) for env_id in ids},
     }
-    text = json.dumps(result, indent=1)
-    print(text)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
+    emit(result, args.out)
 
 
 if __name__ == "__main__":

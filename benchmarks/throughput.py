@@ -311,6 +311,15 @@ def buffer_rss(basis_path: str, agent: dict[str, Any], size: int = 1_000_000) ->
     }
 
 
+def emit(report: dict[str, Any], out: Path | None) -> None:
+    """Print a benchmark's JSON and, with ``out``, write it there too."""
+    text = json.dumps(report, indent=1)
+    print(text)
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text + "\n")
+
+
 def machine() -> dict[str, Any]:
     import torch
 

@@ -14,7 +14,7 @@ import pytest
 from sar.experiments import RECIPES, get_recipe, parse_methods, plan, total_samples
 from sar.experiments.phases import EvalPhase, SynergyPhase, TrainPhase
 from sar.experiments.runner import _core_slots, execute
-from sar.experiments.scheduler import read_attempts
+from sar.experiments.scheduler import Ending, attempts_path, read_attempts, run_attempt
 from sar.experiments.summary import format_table, summarize
 from sar.train import Method
 
@@ -184,6 +184,22 @@ def test_a_killed_worker_is_retried_up_to_the_limit(tmp_path):
     assert read_attempts(FakePhase(once))[-1]["ending"] == "done"
     no_retries = execute([FakePhase(tmp_path / "x", die_times=1)], jobs=1, poll_s=0.05, retries=0)
     assert len(no_retries.failed) == 1 and no_retries.tries[tmp_path / "x"] == 1
+
+
+def test_attempt_records_survive_a_cut_line_and_one_process_runs_a_phase(tmp_path):
+    import fcntl
+
+    phase = FakePhase(tmp_path / "p")
+    path = attempts_path(phase)
+    path.parent.mkdir(parents=True)
+    path.write_text('{"attempt": 1, "event": "start"}\n{"attempt": 1, "ev')  # killed mid-line
+    assert read_attempts(phase) == [{"attempt": 1, "event": "start"}]
+    with open(path.with_name(".attempt.lock"), "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # another process is running it
+        with pytest.raises(ValueError, match="is being run by another process"):
+            run_attempt(phase, 2, threads=1)
+    assert not phase.key.exists()
+    assert run_attempt(phase, 3, threads=1) is Ending.DONE and phase.key.is_file()
 
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 CPUs")

@@ -484,8 +484,12 @@ def sweep(
         int | None, typer.Option(min=1, help="local: phases at once (default: CPUs / CPUs per run)")
     ] = None,
     dry_run: Annotated[bool, typer.Option(help="print the plan and what is done, run nothing")] = False,
-    preset: Annotated[str | None, typer.Option(help="smoke, quick or paper (overrides the file's)")] = None,
-    seeds: Annotated[str | None, typer.Option(help="comma-separated seeds (overrides the file's)")] = None,
+    preset: Annotated[
+        str | None, typer.Option(help="smoke, quick or paper (replaces the file's top-level preset)")
+    ] = None,
+    seeds: Annotated[
+        str | None, typer.Option(help="comma-separated seeds (replaces the file's top-level seeds)")
+    ] = None,
     methods: Annotated[str | None, typer.Option(help="with an experiment name: sar,e2e,curr")] = None,
     grid: Annotated[
         list[str] | None, typer.Option(help="with an ablation name: NAME=V1,V2, e.g. phi=0,0.33,1")

@@ -24,9 +24,11 @@ from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
 from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS
 from sar.train import Method
 
-_ESTIMATE = (
-    "not yet measured on this env: sized from the hand's measured 115 samples/s per core at 4 envs x 0.25 "
-    "updates per sample (the update dominates, and these networks are the same size)"
+_MEASURED = (
+    "measured by benchmarks/robot_throughput.py (docs/robots/throughput.json; 2-core AMD EPYC VM, one run "
+    "per core, first 20k samples): the quick agent trains the Shadow Hand egg at 163, its Reorient100 at "
+    "138 and Humanoid-v5 at 131 samples/s, 1.06 / 0.90 / 0.85x myoHandReorient100-v0 measured beside "
+    "them; longer runs slow as the replay buffer fills (the MyoHand: 115 samples/s over a whole quick run)"
 )
 
 
@@ -43,7 +45,7 @@ def _shadow_presets(*, transfer: int, paper_train: int, paper_why: str) -> dict[
             curve_episodes=50,
             activation_episodes=1000,
             eval_episodes=500,
-            why=f"RL-E2E's 600k samples in about 1.5 h of one core; {_ESTIMATE}",
+            why=f"RL-E2E's 600k samples in about 1.3-1.5 h of one core, like the MyoHand's; {_MEASURED}",
         ),
         "paper": Budget(
             play=1_000_000,
@@ -109,7 +111,7 @@ HUMANOID_RECIPE = Recipe(
             curve_episodes=10,  # episodes of up to 1000 steps
             activation_episodes=100,
             eval_episodes=50,
-            why=f"RL-E2E's 600k samples in about 1.5 h of one core; {_ESTIMATE}",
+            why=f"RL-E2E's 600k samples in about 1.3-1.5 h of one core, like the MyoHand's; {_MEASURED}",
         ),
         "paper": Budget(
             play=250_000,

@@ -35,7 +35,11 @@ def _die_with_parent() -> None:
 def _worker(phase: Phase, attempt: int, cores: list[int] | None, threads: int, log_path: str | None) -> None:
     """Entry point of a worker process (spawned: a fresh interpreter)."""
     _die_with_parent()
-    if run_attempt(phase, attempt, threads=threads, cores=cores, log_path=log_path) is Ending.INTERRUPTED:
+    try:
+        ending = run_attempt(phase, attempt, threads=threads, cores=cores, log_path=log_path)
+    except KeyboardInterrupt:  # Ctrl-C reached the worker before its phase started
+        ending = Ending.INTERRUPTED
+    if ending is Ending.INTERRUPTED:
         raise SystemExit(INTERRUPTED_EXIT)
 
 
@@ -66,6 +70,7 @@ class LocalBackend:
         self.logs = logs
         self.procs: dict[object, tuple[Phase, mp.process.BaseProcess, int]] = {}
         self.stopping = False
+        self.signalled: set[object] = set()
         self.ctx = mp.get_context("spawn")
 
     def submit(self, phase: Phase, attempt: int) -> None:
@@ -104,10 +109,12 @@ class LocalBackend:
         return [phase for phase, _, _ in self.procs.values()]
 
     def interrupt(self) -> None:
+        """SIGTERM each running worker once (it checkpoints and exits 130)."""
         self.stopping = True
-        for _, proc, _ in self.procs.values():
-            if proc.pid is not None and proc.is_alive():
+        for key, (_, proc, _) in self.procs.items():
+            if key not in self.signalled and proc.pid is not None and proc.is_alive():
                 os.kill(proc.pid, signal.SIGTERM)
+                self.signalled.add(key)
 
 
 def execute(

@@ -10,13 +10,15 @@ overwrites nothing the finished part wrote. A phase that raised is not retried: 
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import signal
 import socket
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -81,7 +83,13 @@ def read_attempts(phase: Phase) -> list[dict[str, Any]]:
     path = attempts_path(phase)
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    records = []
+    for line in path.read_text().splitlines():
+        try:
+            records.append(json.loads(line))
+        except ValueError:  # a line cut short by a worker killed while writing it
+            continue
+    return records
 
 
 def _record(phase: Phase, entry: dict[str, Any]) -> None:
@@ -89,6 +97,19 @@ def _record(phase: Phase, entry: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a") as f:
         f.write(json.dumps({**entry, "at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}) + "\n")
+
+
+@contextlib.contextmanager
+def _phase_lock(phase: Phase) -> Iterator[None]:
+    """One process per phase at a time, whichever sweep or run started it (an advisory lock the OS drops
+    when the process dies)."""
+    path = attempts_path(phase).with_name(".attempt.lock")
+    with open(path, "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"{phase.key} is being run by another process; wait for it or stop it") from None
+        yield
 
 
 def run_attempt(
@@ -128,8 +149,9 @@ def run_attempt(
         return ending
 
     try:
-        if not phase.done():  # another invocation may have finished it meanwhile
-            phase.run()
+        with _phase_lock(phase):
+            if not phase.done():  # another invocation may have finished it meanwhile
+                phase.run()
     except (RunInterrupted, KeyboardInterrupt) as exc:
         print(f"interrupted: {exc}", file=sys.stderr)
         return end(Ending.INTERRUPTED, str(exc))
@@ -140,6 +162,20 @@ def run_attempt(
 
 
 # ---------------------------------------------------------------- the loop, in the driver
+VISIBLE_WAIT_S = 60.0
+"""How long a phase whose worker reported it done may take to show its output here (a shared file
+system's attribute cache can hide a file another node just wrote for tens of seconds)."""
+
+
+def _visible(phase: Phase, wait_s: float = VISIBLE_WAIT_S) -> bool:
+    deadline = time.monotonic() + wait_s
+    while not phase.done():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(1.0)
+    return True
+
+
 @dataclass
 class Outcome:
     """What happened to each phase in one invocation."""
@@ -172,7 +208,6 @@ def schedule(
     retries: int = 2,
     poll_s: float = 1.0,
     show_bar: bool = True,
-    where_failed: Callable[[Phase], str] = lambda p: "",
 ) -> Outcome:
     """Run ``phases`` on ``backend`` in dependency order and report what happened.
 
@@ -191,10 +226,11 @@ def schedule(
     stop = {"requested": False}
 
     def on_signal(signum: int, _frame: Any) -> None:
+        # only the flag: the loop tells the backend (every round, so a phase submitted while the signal
+        # arrived is told too)
         if not stop["requested"]:
             tqdm.write(f"{desc}: stopping; running phases checkpoint first", file=sys.stderr)
         stop["requested"] = True
-        backend.interrupt()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     bar = tqdm(
@@ -235,11 +271,13 @@ def schedule(
                 outcome.blocked.extend(pending)
                 pending.clear()
                 break
+            if stop["requested"]:
+                backend.interrupt()
             for ended in backend.wait(poll_s):
                 phase = ended.phase
                 del submitted[phase.key]
                 tries = outcome.tries[phase.key]
-                if ended.ending is Ending.DONE and phase.done():
+                if ended.ending is Ending.DONE and _visible(phase):
                     finished.add(phase.key)
                     outcome.done.append(phase)
                     tqdm.write(f"done   {label(phase)}", file=sys.stderr)
@@ -259,10 +297,10 @@ def schedule(
                     failed_keys.add(phase.key)
                     outcome.failed.append(phase)
                     detail = ended.detail or "it ended without writing its output"
-                    if ended.ending is not Ending.FAILED:
+                    if ended.ending in (Ending.CRASHED, Ending.INTERRUPTED):
                         detail = f"{ended.ending.value} {tries} times; last: {detail}"
                     outcome.details[phase.key] = detail
-                    tqdm.write(f"FAILED {label(phase)}: {detail}{where_failed(phase)}", file=sys.stderr)
+                    tqdm.write(f"FAILED {label(phase)}: {detail}", file=sys.stderr)
             progress = sum(p.steps if p.key in finished else p.steps_done() for p in phases)
             bar.update(max(progress - bar.n, 0))
             running = backend.running()

@@ -125,14 +125,20 @@ class Sweep:
         """Each entry's results table (as ``sar run`` writes it) and its ``experiment.json`` record."""
         from sar.experiments.summary import record_experiment, summarize, summary_path, write_csv
 
-        paths = []
+        groups: dict[Path, list[RunSpec]] = {}  # entries that share one table are summarized together
         for run in self.spec.runs:
             root = self.spec.out / run.recipe / run.preset
-            methods = ",".join(run.methods) or "sar"
-            record_experiment(root, run.experiment, run.recipe, run.preset, methods, list(run.seeds), command)
-            rows = summarize(run.phases(self.spec.out))
-            paths.append(write_csv(rows, summary_path(root, run.experiment, run.recipe)))
-        return paths
+            groups.setdefault(summary_path(root, run.experiment, run.recipe), []).append(run)
+        for path, runs in groups.items():
+            first = runs[0]
+            methods = ",".join(dict.fromkeys(m for r in runs for m in r.methods)) or "sar"
+            seeds = sorted({s for r in runs for s in r.seeds})
+            record_experiment(
+                path.parent, first.experiment, first.recipe, first.preset, methods, seeds, command
+            )
+            phases = {p.key: p for r in runs for p in r.phases(self.spec.out)}
+            write_csv(summarize(list(phases.values())), path)
+        return list(groups)
 
 
 def _plural(n: int, one: str, many: str) -> str:
@@ -169,12 +175,15 @@ def run_sweep(
     echo: Callable[[str], None],
     poll_s: float = 1.0,
 ) -> Outcome | None:
-    """Run what is not done; returns None when everything already was. Writes status.json either way.
+    """Run what is not done and write status.json; returns None (and writes nothing) when everything
+    already was. On Ray the results root must be absolute (workers have other working directories).
 
     Raises:
         RunInterrupted: SIGINT / SIGTERM; the running phases checkpointed (the next invocation resumes).
     """
     spec = sweep.spec
+    if backend == "ray" and not spec.out.is_absolute():
+        raise ValueError(f"out {spec.out}: give an absolute path on a file system every node mounts")
     if all(p.done() for p in sweep.phases):
         echo(f"sweep {spec.name}: all {len(sweep.phases)} phases are already done; nothing to run")
         for line in sweep.table(None):
@@ -183,7 +192,7 @@ def run_sweep(
     with _sweep_lock(spec):
         (spec.state_dir / "spec.yaml").write_text(yaml.safe_dump(spec.to_dict(), sort_keys=False))
         if backend == "ray":
-            outcome = _on_ray(sweep, address or "local", poll_s, echo)
+            outcome = _on_ray(sweep, address, poll_s, echo)
         else:
             from sar.experiments.runner import LocalBackend
 
@@ -210,30 +219,32 @@ def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str) -> Outcome:
             label=sweep.label,
             retries=sweep.spec.retries,
             poll_s=poll_s,
-            where_failed=lambda p: f"; see {p.log_path}",
         )
     except RunInterrupted as stopped:
         sweep.write_status(getattr(stopped, "outcome", None), name)
         raise
 
 
-def _on_ray(sweep: Sweep, address: str, poll_s: float, echo: Callable[[str], None]) -> Outcome:
+def _on_ray(sweep: Sweep, address: str | None, poll_s: float, echo: Callable[[str], None]) -> Outcome:
     from sar.sweep.raybackend import RayBackend, check_nodes, connect
 
     ray = connect(address)
     try:
         hosts = check_nodes(ray, sweep.spec.out)
+        nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
+        for res in sweep.resources.values():  # a task runs on one node: it must fit the largest
+            if not any(res.cpus <= n.get("CPU", 0) and res.gpus <= n.get("GPU", 0) for n in nodes):
+                biggest = max(nodes, key=lambda n: (n.get("GPU", 0), n.get("CPU", 0)), default={})
+                raise ValueError(
+                    f"a run asks for {res.cpus:g} CPU / {res.gpus:g} GPU but no node has that much (the "
+                    f"largest: {biggest.get('CPU', 0):g} CPU / {biggest.get('GPU', 0):g} GPU); lower "
+                    "resources in the spec"
+                )
         cpus = ray.cluster_resources().get("CPU", 0)
         gpus = ray.cluster_resources().get("GPU", 0)
-        too_big = [r for r in sweep.resources.values() if r.cpus > cpus or r.gpus > gpus]
-        if too_big:
-            raise ValueError(
-                f"a run asks for {too_big[0].cpus:g} CPU / {too_big[0].gpus:g} GPU but the cluster has "
-                f"{cpus:g} CPU / {gpus:g} GPU in all; lower resources in the spec"
-            )
         names = ", ".join(sorted(set(hosts)))
         echo(
-            f"sweep {sweep.spec.name}: Ray at {address}, {len(hosts)} nodes ({names}), "
+            f"sweep {sweep.spec.name}: Ray at {address or 'auto'}, {len(hosts)} nodes ({names}), "
             f"{cpus:g} CPUs, {gpus:g} GPUs"
         )
         backend = RayBackend(ray, lambda p: sweep.resources[p.key], sweep.label)

@@ -11,6 +11,7 @@ say so and count the attempts (:func:`sar.experiments.scheduler.schedule`).
 from __future__ import annotations
 
 import hashlib
+import os
 import socket
 import uuid
 from collections.abc import Callable
@@ -52,23 +53,24 @@ def _probe(marker: str) -> tuple[str, bool, str]:
     return socket.gethostname(), Path(marker).is_file(), source_digest()
 
 
-def connect(address: str) -> Any:
+def connect(address: str | None) -> Any:
     """``ray.init`` an existing cluster (``ADDR`` as ``ray start`` printed it, or ``auto``), or ``local``: a
-    throwaway Ray instance on this machine that ends with the sweep."""
+    throwaway Ray instance on this machine that ends with the sweep; None: Ray's own choice (``RAY_ADDRESS``
+    if set, else a cluster started here, else a throwaway one)."""
+    # Ray's memory monitor retries the tasks it kills on its own; the scheduler counts retries instead
+    os.environ.setdefault("RAY_task_oom_retries", "0")
     ray = _import_ray()
     try:
         ray.init(address=address, log_to_driver=False, logging_level="ERROR", configure_logging=True)
+    except ray.exceptions.AuthenticationError:  # a ConnectionError too: caught first
+        raise ValueError(
+            f"Ray cluster at {address!r} refused this machine's token: copy `ray get-auth-token` from "
+            "the head node to ~/.ray/auth_token (docs/sweeps.md)"
+        ) from None
     except ConnectionError as exc:
         raise ValueError(
             f"no Ray cluster at {address!r} ({exc}); start one with `ray start --head`"
         ) from None
-    except Exception as exc:
-        if type(exc).__name__ == "AuthenticationError":
-            raise ValueError(
-                f"Ray cluster at {address!r} refused this machine's token: copy `ray get-auth-token` from "
-                "the head node to ~/.ray/auth_token (docs/sweeps.md)"
-            ) from None
-        raise
     return ray
 
 
@@ -99,12 +101,12 @@ def check_nodes(ray: Any, out: Path) -> list[str]:
             raise ValueError(
                 f"the cluster's nodes did not answer within {PROBE_TIMEOUT_S:.0f} s; check `ray status`"
             ) from None
-        except ray.exceptions.RayError as exc:  # e.g. a node without sar installed
+        except ray.exceptions.RayError as exc:  # e.g. a node without sar installed, or one that died
             cause = getattr(exc, "cause", None) or exc
             first = str(cause).strip().splitlines()
             raise ValueError(
-                f"a node could not run sar ({type(cause).__name__}: {first[-1] if first else ''}); install "
-                "the same sar commit on every node (docs/sweeps.md)"
+                f"a node could not run sar's check ({type(cause).__name__}: {first[-1] if first else ''}); "
+                "is the same sar commit installed on every node, and is every node up (`ray status`)?"
             ) from None
     finally:
         marker.unlink(missing_ok=True)
@@ -134,6 +136,7 @@ class RayBackend:
         self.label = label
         self.remote = ray.remote(max_calls=1, max_retries=0)(_task)
         self.refs: dict[Any, tuple[Phase, int]] = {}
+        self.cancelled: set[Any] = set()
 
     def submit(self, phase: Phase, attempt: int) -> None:
         res = self.resources(phase)
@@ -163,6 +166,9 @@ class RayBackend:
             text = str(cause).strip().splitlines()
             return Ended(phase, Ending.FAILED, f"{type(cause).__name__}: {text[-1] if text else ''}; see "
                          f"{phase.log_path}")  # fmt: skip
+        except (errors.RuntimeEnvSetupError, errors.TaskUnschedulableError) as exc:  # would fail again
+            first = str(exc).strip().splitlines()
+            return Ended(phase, Ending.FAILED, f"{type(exc).__name__}: {first[0] if first else ''}")
         except errors.RayError as exc:  # the worker or its node died, it ran out of memory, ...
             first = str(exc).strip().splitlines()
             return Ended(phase, Ending.CRASHED, f"{type(exc).__name__}: {first[0] if first else ''}")
@@ -178,5 +184,8 @@ class RayBackend:
         return started
 
     def interrupt(self) -> None:
+        """Cancel each submitted task once: a running one gets SIGINT (it checkpoints), a queued one ends."""
         for ref in list(self.refs):
-            self.ray.cancel(ref, force=False)
+            if ref not in self.cancelled:
+                self.ray.cancel(ref, force=False)
+                self.cancelled.add(ref)

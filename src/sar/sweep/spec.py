@@ -132,8 +132,8 @@ def _seeds(value: Any, where: str) -> tuple[int, ...]:
         seeds = tuple(int(v) for v in value) if isinstance(value, Sequence) else ()
     except (TypeError, ValueError):
         seeds = ()
-    if not seeds or any(isinstance(v, (bool, float)) for v in value):
-        raise SpecError(f"{where}: seeds must be a list of integers, e.g. [0, 1, 2]; got {value!r}")
+    if not seeds or any(isinstance(v, (bool, float)) for v in value) or min(seeds) < 0:
+        raise SpecError(f"{where}: seeds must be a list of integers >= 0, e.g. [0, 1, 2]; got {value!r}")
     if len(set(seeds)) != len(seeds):
         raise SpecError(f"{where}: seeds repeat: {list(seeds)}")
     return seeds
@@ -151,8 +151,9 @@ def _resources(value: Any, where: str) -> Resources:
             number = value[key]
             if isinstance(number, bool) or not isinstance(number, (int, float)) or not math.isfinite(number):
                 raise SpecError(f"{where}.resources.{key} must be a number; got {number!r}")
-            if number < 0 or (key == "cpus" and number <= 0):
-                raise SpecError(f"{where}.resources.{key} must be {'> 0' if key == 'cpus' else '>= 0'}")
+            if number < 0 or (key == "cpus" and number < 0.01) or 0 < number < 0.01:
+                least = "at least 0.01" if key == "cpus" else "0 or at least 0.01"
+                raise SpecError(f"{where}.resources.{key} must be {least}; got {number!r}")
             out[key] = float(number)
     return Resources(**out)
 
@@ -198,8 +199,11 @@ def _run(entry: Any, defaults: Mapping[str, Any], where: str) -> RunSpec:
     if experiment not in RECIPES:
         grid = _grid(experiment, entry[GRIDS[experiment]], where) if GRIDS.get(experiment) in entry else ()
         return RunSpec(experiment, preset, seeds, resources, grid=grid)
+    methods_value = entry.get("methods", "sar,e2e,curr")
+    if not isinstance(methods_value, (str, list)):
+        raise SpecError(f"{where}.methods must be a list like [sar, e2e]; got {methods_value!r}")
     try:
-        methods = parse_methods(entry.get("methods", "sar,e2e,curr"))
+        methods = parse_methods(methods_value)
     except ValueError as exc:
         raise SpecError(f"{where}: {exc}") from None
     transfer = entry.get("transfer", True)
@@ -227,7 +231,12 @@ def parse_spec(data: Any, *, source: str = "spec", out: Path | None = None) -> S
     retries = data.get("retries", 2)
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise SpecError(f"{source}: retries must be an integer >= 0; got {retries!r}")
-    root = out if out is not None else Path(str(data.get("out", "runs")))
+    if out is None:
+        given = data.get("out", "runs")
+        if not isinstance(given, str) or not given.strip():
+            raise SpecError(f"{source}: out must be a folder path; got {given!r}")
+        out = Path(given)
+    root = out.expanduser()
     return SweepSpec(name=name, out=root, runs=parsed, retries=retries)
 
 
