@@ -5,6 +5,7 @@ smoke runs end to end."""
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 
@@ -59,8 +60,17 @@ def test_shadow_variants_change_only_the_object_and_target():
         for name in ("object", "target"):
             kind = int(env.model.geom(name).type[0])
             assert kind == int(getattr(mujoco.mjtGeom, f"mjGEOM_{geometry.upper()}"))
-        others = [i for i in range(egg.model.ngeom) if egg.model.geom(i).name not in ("object", "target")]
-        assert np.array_equal(env.model.geom_size[others], egg.model.geom_size[others])
+        names = [env.model.geom(i).name for i in range(env.model.ngeom)]
+        assert "object_hidden" not in names  # the egg-shaped visual inside the egg is gone
+        others = [n for n in names if n not in ("object", "target")]
+        assert np.array_equal(
+            [env.model.geom(n).size for n in others], [egg.model.geom(n).size for n in others]
+        )
+        assert np.isclose(env.model.body("object").mass[0], egg.model.body("object").mass[0])  # the egg's
+        # the library's EzPickle records only its own arguments; ours are kept too
+        again = pickle.loads(pickle.dumps(env))
+        assert again.geometry == geometry and again.model.geom("object").type[0] == kind
+    assert pickle.loads(pickle.dumps(make_env(SHADOW_REORIENT["8"]).unwrapped)).objects[0][0] in (3, 4, 5, 6)
 
 
 @pytest.mark.myosuite
@@ -88,6 +98,30 @@ def test_shadow_reorient_draws_an_object_per_episode_from_the_seed():
     # the paper's table scaled: MyoSuite's smallest pretraining box (1.7 cm half-size) x SCALE
     assert min(s[0] for t, s in base.objects if t == 6) == pytest.approx(0.017 * SCALE)
     assert len(make_env(SHADOW_REORIENT["100"]).unwrapped.objects) == 100
+
+
+@pytest.mark.myosuite
+def test_a_reset_keeps_its_object_through_the_librarys_retries(monkeypatch):
+    from gymnasium_robotics.envs.shadow_dexterous_hand.manipulate import MujocoManipulateEnv
+
+    env = make_env(SHADOW_REORIENT["100"]).unwrapped
+    original, seen, fails = MujocoManipulateEnv._reset_sim, [], {"left": 0}
+
+    def flaky(self):  # the object "fell off the palm" this many more times
+        seen.append(self.object_index)
+        ok = original(self)
+        fails["left"] -= 1
+        return ok and fails["left"] < 0
+
+    monkeypatch.setattr(MujocoManipulateEnv, "_reset_sim", flaky)
+    fails["left"] = 4
+    env.reset(seed=0)
+    assert len(seen) == 5 and len(set(seen)) == 1 and env.redraws == 0
+    seen.clear()
+    fails["left"] = env.REDRAW_AFTER + 1  # a shape that will not settle is replaced after 10 tries
+    env.reset()
+    assert len(seen) == env.REDRAW_AFTER + 2 and env.redraws == 1
+    assert len(set(seen[: env.REDRAW_AFTER])) == 1
 
 
 @pytest.mark.myosuite

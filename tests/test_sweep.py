@@ -99,6 +99,15 @@ def test_a_bad_spec_is_refused_before_anything_starts(tmp_path):
     assert option.returncode == 2 and "unknown parameter 'phi'" in option.stderr and not out.exists()
 
 
+EXAMPLES = sorted((Path(__file__).parents[1] / "examples" / "sweeps").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("example", EXAMPLES, ids=[e.stem for e in EXAMPLES])
+def test_the_shipped_sweep_files_are_valid(example, tmp_path):
+    sweep = Sweep.of(load_spec(example, out=tmp_path))
+    assert sweep.phases and all(p.key.is_relative_to(tmp_path) for p in sweep.phases)
+
+
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):
     spec = parse_spec(
         {

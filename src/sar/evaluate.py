@@ -92,9 +92,11 @@ class EvalResult:
         }
 
     def headline(self) -> float:
-        """The task's headline metric: success at any step, distance, or return."""
+        """The task's headline metric: success at any step (or at the final one), distance, or return."""
         if self.metric == Metric.SUCCESS:
             return self.success_any
+        if self.metric == Metric.SUCCESS_FINAL:
+            return self.success_final
         return self.mean_distance if self.metric == Metric.DISTANCE else self.mean_return
 
     def to_json(self) -> dict[str, Any]:

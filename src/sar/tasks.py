@@ -24,11 +24,24 @@ class Metric(StrEnum):
     """What an episode is scored by."""
 
     SUCCESS = "success"
-    """``info['solved']`` at any step (the reference's rule) and at the final step (the paper's text)."""
+    """``info['solved']`` at any step (the reference's rule; the final step is reported beside it)."""
+    SUCCESS_FINAL = "success-final"
+    """``info['solved']`` at the final step: gymnasium-robotics' convention for ``is_success`` (an object
+    tumbling through the goal orientation on its way off the hand is not a success)."""
     DISTANCE = "distance"
     """Metres the centre of mass moved along the walking direction over the episode."""
     RETURN = "return"
     """Undiscounted episode return."""
+
+    @property
+    def is_success(self) -> bool:
+        return self in (Metric.SUCCESS, Metric.SUCCESS_FINAL)
+
+    @property
+    def column(self) -> str:
+        """The results-table column (and ``eval/<column>`` key) of this metric."""
+        return {Metric.SUCCESS: "success_any", Metric.SUCCESS_FINAL: "success_final",
+                Metric.DISTANCE: "distance_m", Metric.RETURN: "return"}[self]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -70,34 +83,38 @@ TASKS: dict[str, TaskSpec] = dict(
         _spec("walk-hilly", "myoLegHillyTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
         _spec("walk-stairs", "myoLegStairTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
         _spec(
-            "shadow-egg", "HandManipulateEggRotate-v1", Family.ROBOT, Metric.SUCCESS, "Shadow Hand play: egg"
+            "shadow-egg",
+            "HandManipulateEggRotate-v1",
+            Family.ROBOT,
+            Metric.SUCCESS_FINAL,
+            "Shadow Hand play: egg",
         ),
         _spec(
             "shadow-capsule",
             "sarShadowCapsuleRotate-v0",
             Family.ROBOT,
-            Metric.SUCCESS,
+            Metric.SUCCESS_FINAL,
             "Shadow Hand: capsule (sar.robots)",
         ),
         _spec(
             "shadow-cylinder",
             "sarShadowCylinderRotate-v0",
             Family.ROBOT,
-            Metric.SUCCESS,
+            Metric.SUCCESS_FINAL,
             "Shadow Hand: cylinder (sar.robots)",
         ),
         _spec(
             "shadow-reorient8",
             "sarShadowReorient8-v0",
             Family.ROBOT,
-            Metric.SUCCESS,
+            Metric.SUCCESS_FINAL,
             "Shadow Hand play: 2 x 4 objects (sar.robots)",
         ),
         _spec(
             "shadow-reorient100",
             "sarShadowReorient100-v0",
             Family.ROBOT,
-            Metric.SUCCESS,
+            Metric.SUCCESS_FINAL,
             "Shadow Hand train: 25 x 4 objects (sar.robots)",
         ),
         _spec("humanoid", "Humanoid-v5", Family.ROBOT, Metric.RETURN, "play and train (the paper's v2)"),

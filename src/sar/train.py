@@ -46,7 +46,7 @@ from tqdm.auto import tqdm
 from sar.agents import Agent, AgentConfig, make_vec_env
 from sar.envs import make_env
 from sar.synergies import SynergyBasis, as_enum
-from sar.tasks import Metric, task_for_env
+from sar.tasks import task_for_env
 from sar.wrappers import SynergyActionWrapper, check_phi
 
 
@@ -259,9 +259,7 @@ class _Evaluator:
         rows = read_table(run_dir / "evals.csv")
         self.last = int(rows[-1]["step"]) if rows else -1
         metric = task_for_env(config.env_id).metric
-        self.key = {Metric.SUCCESS: "eval/success_any", Metric.DISTANCE: "eval/distance_m"}.get(
-            metric, "eval/return"
-        )
+        self.key = f"eval/{metric.column}"
         self.latest: float | None = float(rows[-1][self.key]) if rows else None
         self.file, self.writer = _append_csv(run_dir / "evals.csv", EVAL_COLUMNS)
         self.env = None
@@ -420,7 +418,7 @@ def _callback(run_dir: Path, config: TrainConfig, agent: Agent, stop: _Stop, clo
                 for key in ("train/return", "train/success_any", "train/sps"):
                     self.tb.add_scalar(key, row[key], self.num_timesteps)
             shown = {"ret": f"{row['train/return']:.1f}"}
-            if task_for_env(config.env_id).metric is Metric.SUCCESS:  # legs' `solved` is not success
+            if task_for_env(config.env_id).metric.is_success:  # legs' `solved` is not success
                 shown["success"] = f"{row['train/success_any']:.2f}"
             if self.evals is not None and self.evals.latest is not None:
                 shown["eval"] = f"{self.evals.latest:.2f}"

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sar.tasks import Metric, task_for_env
+from sar.tasks import task_for_env
 from sar.train import Method, TrainConfig, train, write_json_atomically
 
 if TYPE_CHECKING:
@@ -73,7 +73,7 @@ class TrainPhase:
         if len(lines) < 2:
             return ""
         cells = lines[-1].split(",")
-        if task_for_env(self.config.env_id).metric is Metric.SUCCESS:
+        if task_for_env(self.config.env_id).metric.is_success:
             return f"success {float(cells[3]):.2f}"
         return f"return {float(cells[2]):.0f}"
 

@@ -187,10 +187,9 @@ def headline_metric(recipe: str) -> str:
     """The column a results table shows: the train env's metric (success at any step, metres walked, or
     return)."""
     from sar.experiments import get_recipe
-    from sar.tasks import Metric
 
     metric = task_for_env(get_recipe(recipe).train_env).metric
-    return {Metric.SUCCESS: "success_any", Metric.DISTANCE: "distance_m", Metric.RETURN: "return"}[metric]
+    return metric.column
 
 
 def record_experiment(

@@ -68,7 +68,9 @@ def seeds_text(n: int) -> str:
 
 def metric_label(metric: Metric, source: str) -> tuple[str, str]:
     """(eval column, axis label) of a task's headline metric in evals.csv or metrics.csv."""
-    if metric is Metric.SUCCESS:
+    if metric is Metric.SUCCESS_FINAL and source == "eval":
+        return ("eval/success_final", "success rate (solved at the final step)")
+    if metric.is_success:  # training episodes record success at any step only
         return (f"{source}/success_any", "success rate (solved at any step)")
     if metric is Metric.DISTANCE and source == "eval":
         return ("eval/distance_m", "distance walked (m)")
@@ -115,8 +117,8 @@ def learning_curves(experiment: Experiment, env_id: str, runs: list[RunRecord], 
             ax.fill_between(x / 1e3, lo, hi, color=COLOURS[method], alpha=0.2, lw=0)
     source = "evaluations during training" if sources == {"eval"} else "training episodes (last 100)"
     ax.set_xlabel("samples counted from the start of play (thousands)")
-    ax.set_ylabel(metric_label(metric, "eval")[1])
-    if metric is Metric.SUCCESS:
+    ax.set_ylabel(metric_label(metric, "eval" if sources == {"eval"} else "train")[1])
+    if metric.is_success:
         ax.set_ylim(0, 1)
     ax.set_title(f"{task_for_env(env_id).name}: {source}", fontsize=10)
     ax.grid(alpha=0.3)
@@ -150,7 +152,7 @@ def bars(series: list[Series], envs: list[str], path: Path, *, title: str, key: 
                label=f"{label} ({seeds_text(n)})")  # fmt: skip
     ax.set_xticks(np.arange(len(envs)), [task_for_env(e).name for e in envs])
     ax.set_ylabel(metric_label(metric, "eval")[1])
-    if metric is Metric.SUCCESS:
+    if metric.is_success:
         ax.set_ylim(0, 1)
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)

@@ -17,7 +17,7 @@ from sar.experiments.summary import table_cells
 from sar.report.ablations import ablation_figures
 from sar.report.collect import Experiment, find_experiments
 from sar.report.figures import LABELS, Figure, Missing, all_figures, metric_label, seeds_text
-from sar.tasks import Metric, task_for_env
+from sar.tasks import task_for_env
 
 NOT_YET = (
     ("videos", "Rollout videos",
@@ -60,11 +60,7 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
         return [], ""
     envs = list(dict.fromkeys(r["eval_env"] for r in e.rows))
     metric = task_for_env(envs[0]).metric
-    column = (
-        "distance_m"
-        if metric is Metric.DISTANCE
-        else ("success_any" if metric is Metric.SUCCESS else "return")
-    )
+    column = metric.column
     rank = {m: i for i, m in enumerate(("sar", "curr", "e2e"))}
     table = table_cells(
         e.rows,

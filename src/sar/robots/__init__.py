@@ -57,14 +57,16 @@ def prepare(env_id: str) -> None:
 class GoalTaskAdapter(gym.Wrapper):
     """A goal-based robot env as the rest of sar sees an env: the dict observation flattened into one
     vector (gymnasium's ``FlattenObservation``: achieved_goal, desired_goal, observation), and
-    ``info['solved']`` set from the env's ``info['is_success']`` (the paper's success for the Shadow Hand)."""
+    ``info['solved']`` set from the env's ``info['is_success']`` (the paper's success for the Shadow Hand;
+    scored at the final step, :data:`sar.tasks.Metric.SUCCESS_FINAL`)."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(gym.wrappers.FlattenObservation(env))
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        info["solved"] = bool(np.asarray(info.get("is_success", 0.0)).item() > 0.5)
+        if "is_success" in info:
+            info["solved"] = bool(np.asarray(info["is_success"]).item() > 0.5)
         return obs, reward, terminated, truncated, info
 
 

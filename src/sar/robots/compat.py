@@ -62,10 +62,12 @@ notifications); sar uses no Adroit env, so that line is dropped and anything els
 def import_gymnasium_robotics() -> types.ModuleType:
     """``import gymnasium_robotics`` (which registers its ids) without its Adroit notice, with the shim."""
     text = io.StringIO()
-    with contextlib.redirect_stderr(text):
-        import gymnasium_robotics
-    for line in text.getvalue().splitlines():
-        if line.strip() and _NOTICE not in line:
-            print(line, file=sys.stderr)
+    try:
+        with contextlib.redirect_stderr(text):
+            import gymnasium_robotics
+    finally:  # what it printed is passed on, also when the import fails
+        for line in text.getvalue().splitlines():
+            if line.strip() and _NOTICE not in line:
+                print(line, file=sys.stderr)
     patch_gymnasium_robotics()
     return gymnasium_robotics

@@ -7,7 +7,8 @@ the object's and the target's geom there, and compiles it; nothing of the librar
 reward, goal sampling and ``is_success`` are the egg task's.
 
 - ``sarShadowCapsuleRotate-v0`` / ``sarShadowCylinderRotate-v0``: the egg's bounding box (6 x 6 x 8 cm) as a
-  capsule of radius 3 cm and half-length 1 cm, or a cylinder of radius 3 cm and half-height 4 cm.
+  capsule of radius 3 cm and half-length 1 cm, or a cylinder of radius 3 cm and half-height 4 cm, with the
+  egg's mass.
 - ``sarShadowReorient8-v0`` / ``sarShadowReorient100-v0``: each episode draws one of MyoSuite's 2 x 4 or
   25 x 4 reorientation objects (ellipsoid, box, capsule, cylinder; the sizes of the paper's appendix table,
   as MyoSuite ships them) scaled by :data:`SCALE`, and changes the geom in the compiled model with
@@ -26,6 +27,7 @@ from sar.robots.compat import import_gymnasium_robotics
 
 import_gymnasium_robotics()
 
+from gymnasium.utils.ezpickle import EzPickle  # noqa: E402
 from gymnasium_robotics.envs.shadow_dexterous_hand.manipulate_egg import MujocoHandEggEnv  # noqa: E402
 
 GEOMETRIES: dict[str, tuple[int, tuple[float, float, float]]] = {
@@ -80,10 +82,15 @@ class _EditedEggEnv(MujocoHandEggEnv):
         self.initial_qvel = self.data.qvel.copy()
 
     def _set_geometry_spec(self, spec: mujoco.MjSpec, geom_type: int, size: Any) -> None:
+        """Object and target as ``geom_type`` of ``size`` with the egg's mass; the egg-shaped
+        ``object_hidden`` (a visual inside the egg that the library shows at each goal) goes, since it would
+        poke through other shapes."""
         for name in ("object", "target"):
             geom = spec.geom(name)
             geom.type = mujoco.mjtGeom(geom_type)
             geom.size = list(size)
+            geom.mass = EGG_MASS
+        spec.delete(spec.geom("object_hidden"))
 
 
 class ShadowGeometryEnv(_EditedEggEnv):
@@ -94,6 +101,7 @@ class ShadowGeometryEnv(_EditedEggEnv):
             raise ValueError(f"unknown geometry {geometry!r}; choose one of {', '.join(GEOMETRIES)}")
         self.geometry = geometry
         super().__init__(**kwargs)
+        EzPickle.__init__(self, geometry, **kwargs)  # the library's records only its own arguments
 
     def _edit(self, spec: mujoco.MjSpec) -> None:
         self._set_geometry_spec(spec, *GEOMETRIES[self.geometry])
@@ -101,22 +109,36 @@ class ShadowGeometryEnv(_EditedEggEnv):
 
 class ShadowReorientEnv(_EditedEggEnv):
     """HandManipulateEggRotate with one of MyoSuite's ``objects`` ('8' or '100') drawn every episode from
-    the env's ``np_random``; ``self.object_index`` says which."""
+    the env's ``np_random``; ``self.object_index`` says which.
+
+    The library's reset calls ``_reset_sim`` until the object rests on the palm; the object is drawn once per
+    reset and kept through those retries (a shape that settles less often is not drawn less often), and
+    drawn again only after :data:`REDRAW_AFTER` failed tries (``self.redraws`` counts those)."""
+
+    REDRAW_AFTER = 10
 
     def __init__(self, objects: str, **kwargs: Any) -> None:
         if objects not in ("8", "100"):
             raise ValueError(f"objects must be '8' or '100'; got {objects!r}")
         self.objects = reorient_objects(objects)
-        self.object_index = 0
+        self.object_index, self.redraws, self._tries = 0, 0, 0
         super().__init__(**kwargs)
+        EzPickle.__init__(self, objects, **kwargs)  # the library's records only its own arguments
 
     def _edit(self, spec: mujoco.MjSpec) -> None:
         self._set_geometry_spec(spec, *self.objects[0])  # compiled with the first; reset draws
 
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        self._tries = 0
+        return super().reset(seed=seed, options=options)
+
     def _reset_sim(self) -> bool:
         from myosuite.utils.mujoco_geom_utils import refresh_geom_derived_fields
 
-        self.object_index = int(self.np_random.integers(len(self.objects)))
+        if self._tries % self.REDRAW_AFTER == 0:
+            self.object_index = int(self.np_random.integers(len(self.objects)))
+            self.redraws += int(self._tries > 0)
+        self._tries += 1
         geom_type, size = self.objects[self.object_index]
         bodies = []
         for name in ("object", "target"):
