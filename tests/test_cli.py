@@ -201,3 +201,13 @@ def test_run_dry_run_prints_the_plan(tmp_path):
     assert result.stdout.count("[todo  ]") == 2 * (2 + 3 * 2 + 9 * 2)
     assert "seed1/transfer/myoLegStairTerrainWalk-v0/sar" in result.stdout
     assert not any(tmp_path.iterdir())
+
+
+def test_train_with_config_refuses_options_it_would_ignore(tmp_path):
+    config = tmp_path / "config.yaml"
+    config.write_text("env_id: myoHandReorient8-v0\nsteps: 100\nmethod: play\nseed: 0\n")
+    assert_user_error(
+        sar("train", "--config", str(config), "--precision", "bf16"), "--precision cannot change a run"
+    )
+    assert_user_error(sar("train", "myoHandReorient8-v0", "--config", str(config)), "ENV_ID cannot change")
+    assert not (tmp_path / "metrics.csv").exists()

@@ -252,3 +252,13 @@ def test_a_subset_basis_counts_the_wall_clock_of_the_fit_it_came_from(tmp_path):
     (subset / "basis.json").write_text(json.dumps({"kind": "first 8 synergies", "of": str(fit)}))
     assert _fit_clock_s(fit) == _fit_clock_s(subset) == 57.0
     assert _fit_clock_s(tmp_path / "nothing") == 0.0
+
+
+def test_a_train_phase_reads_its_progress_by_column_name(tmp_path):
+    phases = plan(get_recipe("reorient"), "smoke", "e2e", [0], tmp_path)
+    phase = next(p for p in phases if isinstance(p, TrainPhase))
+    assert phase.steps_done() == 0 and phase.latest() == ""
+    phase.run_dir.mkdir(parents=True)
+    metrics = phase.run_dir / "metrics.csv"
+    metrics.write_text("episodes,train/success_any,step,train/return\n20,0.25,488,12.5\n40,0.5,930")  # cut
+    assert phase.steps_done() == 488 and phase.latest() == "success 0.25"

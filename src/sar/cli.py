@@ -227,6 +227,7 @@ def rollout(
 
 @app.command()
 def train(
+    ctx: typer.Context,
     env_id: Annotated[str | None, typer.Argument(help="Gymnasium id (omit with --config)")] = None,
     out: Annotated[Path | None, typer.Option("--out", help="run directory")] = None,
     config: Annotated[
@@ -258,6 +259,18 @@ def train(
     from sar.train import train as run_training
 
     if config is not None:
+        given = [  # by name: typer may bring its own copy of click's ParameterSource enum
+            name
+            for name in ctx.params
+            if name not in ("config", "out", "resume")
+            and getattr(ctx.get_parameter_source(name), "name", "") == "COMMANDLINE"
+        ]
+        if given:
+            flag = "ENV_ID" if given[0] == "env_id" else "--" + given[0].replace("_", "-")
+            raise ValueError(
+                f"{flag} cannot change a run given by --config: its config.yaml decides; edit a copy of it "
+                "or start a new run with ENV_ID and --out"
+            )
         cfg = TrainConfig.load(config)
         out = out or config.parent
     else:

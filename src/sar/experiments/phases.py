@@ -49,16 +49,25 @@ class TrainPhase:
     def done(self) -> bool:
         return (Path(self.run_dir) / "done.json").is_file()
 
+    def _last_row(self) -> dict[str, str]:
+        """The last complete row of metrics.csv by column name ({} before the first episodes)."""
+        metrics = Path(self.run_dir) / "metrics.csv"
+        lines = metrics.read_text().strip().splitlines() if metrics.is_file() else []
+        if len(lines) < 2:
+            return {}
+        header = lines[0].split(",")
+        for line in reversed(lines[1:]):  # the last line may be one being written
+            cells = line.split(",")
+            if len(cells) == len(header):
+                return dict(zip(header, cells, strict=True))
+        return {}
+
     def steps_done(self) -> int:
-        """Samples done so far, from the last line of metrics.csv (0 before the first episodes)."""
+        """Samples done so far, from the last row of metrics.csv (0 before the first episodes)."""
         if self.done():
             return self.config.steps
-        metrics = Path(self.run_dir) / "metrics.csv"
-        if not metrics.is_file():
-            return 0
-        lines = metrics.read_text().strip().splitlines()
         try:
-            return int(float(lines[-1].split(",")[0])) if len(lines) > 1 else 0
+            return int(float(self._last_row().get("step", 0)))
         except ValueError:
             return 0
 
@@ -68,14 +77,13 @@ class TrainPhase:
 
     def latest(self) -> str:
         """The last metrics row as 'success 0.31' (reorientation) or 'return 412' (else), or ''."""
-        metrics = Path(self.run_dir) / "metrics.csv"
-        lines = metrics.read_text().strip().splitlines() if metrics.is_file() else []
-        if len(lines) < 2:
+        row = self._last_row()
+        try:
+            if task_for_env(self.config.env_id).metric.is_success:
+                return f"success {float(row['train/success_any']):.2f}"
+            return f"return {float(row['train/return']):.0f}"
+        except (KeyError, ValueError):
             return ""
-        cells = lines[-1].split(",")
-        if task_for_env(self.config.env_id).metric.is_success:
-            return f"success {float(cells[3]):.2f}"
-        return f"return {float(cells[2]):.0f}"
 
     def run(self) -> None:
         train(self.config, self.run_dir, resume=(Path(self.run_dir) / "config.yaml").exists())
