@@ -108,6 +108,21 @@ def test_the_shipped_sweep_files_are_valid(example, tmp_path):
     assert sweep.phases and all(p.key.is_relative_to(tmp_path) for p in sweep.phases)
 
 
+def test_a_ray_address_nobody_answers_at_fails_at_once(tmp_path):
+    spec = _write(tmp_path / "smoke4.yaml", SMOKE4)
+    port = _free_port()  # bound and released: nothing listens there now
+    start = time.monotonic()
+    done = _sar("sweep", str(spec), "--out", str(tmp_path / "out"), "--backend", "ray", "--address",
+                f"127.0.0.1:{port}", timeout=120)  # fmt: skip
+    assert done.returncode == 2 and time.monotonic() - start < 60
+    assert done.stderr.strip().splitlines() == [
+        f"sar: error: no Ray cluster answers at 127.0.0.1:{port} (Connection refused); start one with "
+        "`ray start --head` or check the address"
+    ]
+    local = _sar("sweep", str(spec), "--address", f"127.0.0.1:{port}", timeout=120)
+    assert local.returncode == 2 and "--address goes with --backend ray" in local.stderr
+
+
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):
     spec = parse_spec(
         {

@@ -60,6 +60,8 @@ def connect(address: str | None) -> Any:
     # Ray's memory monitor retries the tasks it kills on its own; the scheduler counts retries instead
     os.environ.setdefault("RAY_task_oom_retries", "0")
     ray = _import_ray()
+    if address not in (None, "auto", "local") and not address.startswith("ray://"):
+        _check_reachable(address)
     try:
         ray.init(address=address, log_to_driver=False, logging_level="ERROR", configure_logging=True)
     except ray.exceptions.AuthenticationError:  # a ConnectionError too: caught first
@@ -72,6 +74,20 @@ def connect(address: str | None) -> Any:
             f"no Ray cluster at {address!r} ({exc}); start one with `ray start --head`"
         ) from None
     return ray
+
+
+def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
+    """Fail fast on a HOST:PORT nobody listens on (``ray.init`` would keep retrying for minutes)."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ValueError(f"--address {address!r}: write HOST:PORT as `ray start --head` printed it, or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ValueError(
+            f"no Ray cluster answers at {address} ({exc.strerror or exc}); start one with `ray start --head` "
+            "or check the address"
+        ) from None
 
 
 def check_nodes(ray: Any, out: Path) -> list[str]:
