@@ -544,11 +544,9 @@ def report(
 ) -> None:
     """Write a static HTML report (index.html, opens from disk) of every experiment under RESULTS: tables,
     figures (PNG and SVG), rliable statistics, each run's config, the commands, and what is missing."""
-    import shlex
-
     from sar.report.page import build_report
 
-    page = build_report(results, out, command=shlex.join(["sar", *sys.argv[1:]]))
+    page = build_report(results, out, command=_command())
     _echo(f"saved {page}")
 
 

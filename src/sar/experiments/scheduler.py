@@ -304,9 +304,8 @@ def schedule(
             progress = sum(p.steps if p.key in finished else p.steps_done() for p in phases)
             bar.update(max(progress - bar.n, 0))
             running = backend.running()
-            latest = [
-                f"{label(p)} {p.latest()}" for p in running if getattr(p, "latest", None) and p.latest()
-            ]
+            shown = ((p, p.latest()) for p in running if getattr(p, "latest", None))  # one read each
+            latest = [f"{label(p)} {text}" for p, text in shown if text]
             queued = len(submitted) - len(running)
             bar.set_postfix_str(
                 f"done {len(finished)}/{len(phases)} running {len(running)} failed {len(outcome.failed)} "
