@@ -98,6 +98,8 @@ def test_user_errors_are_one_line_exit_2(synthetic_acts, tmp_path):
         "no such policy file",
     )
     assert not (tmp_path / "s.npz").exists()
+    assert_user_error(sar("gait", str(tmp_path), "-o", str(tmp_path / "g.png")), "not a run directory")
+    assert_user_error(sar("gait", str(tmp_path), "-o", str(tmp_path / "g.gif")), "name the figure .png")
 
 
 def test_bad_option_values_exit_2(synthetic_acts, tmp_path):

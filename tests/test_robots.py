@@ -1,6 +1,6 @@
 """Robots (sar.robots): the gymnasium-robotics shim on its failing call, the Shadow Hand variants, synergy
 wrappers on robot action spaces (N and N + O actions, bounds that are not [-1, 1]), and the robot recipes'
-smoke runs end to end."""
+smoke runs end to end, and gait analysis of walking policies."""
 
 from __future__ import annotations
 
@@ -16,6 +16,8 @@ import pytest
 from sar import SynergyActionWrapper, SynergyBasis, record_activations
 from sar.activations import Probe
 from sar.envs import make_env
+from sar.gait import _summarise, analyse_gait, gait_model, gait_table
+from sar.policies import random_policy
 from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS
 from sar.robots.compat import _MujocoWithIntJointTypes, joint_type_check_fails
 
@@ -178,6 +180,37 @@ def test_the_blend_keeps_the_humanoids_torques_inside_their_bounds():
     env.close()
 
 
+def test_gait_numbers_of_a_known_alternating_pattern():
+    # left foot down for steps [0, 50) and [100, 150), right for [50, 100) and [150, 200); 1 cm per step
+    t = np.arange(200)
+    left = (t // 50) % 2 == 0
+    contacts = np.stack([left, ~left], axis=1)
+    episode = _summarise(contacts, 0.01 * t, np.zeros(200), np.zeros((200, 0)), dt=0.015, fell=False)
+    assert episode.steps == 3  # touchdowns at 50 (right), 100 (left), 150 (right); the start is not one
+    assert episode.cadence_spm == pytest.approx(60.0)  # 3 steps in 3 s
+    assert episode.step_length_m == pytest.approx(0.5) and episode.step_length_cv == pytest.approx(0.0)
+    assert episode.alternation == 1.0 and episode.flight == 0.0 and episode.stance == (0.5, 0.5)
+    assert episode.speed_mps == pytest.approx(1.99 / 3.0)
+    # the same foot twice (hopping on the left): alternation 0, and flight between the hops
+    hop = np.stack([(t // 25) % 2 == 0, np.zeros(200, bool)], axis=1)
+    hopping = _summarise(hop, 0.01 * t, np.zeros(200), np.zeros((200, 0)), dt=0.015, fell=True)
+    assert hopping.steps == 3 and hopping.alternation == 0.0 and hopping.flight == pytest.approx(0.5)
+    row = gait_table({"walk": [episode], "hop": [hopping]})[1]
+    assert row["fell"] == 1 and row["stance"] == pytest.approx(0.25) and np.isnan(row["arm_swing_rad"])
+
+
+def test_gait_of_a_real_humanoid_rollout_and_unknown_envs():
+    with pytest.raises(ValueError, match="gait analysis knows Humanoid"):
+        gait_model("myoLegWalk-v0")
+    env = make_env(HUMANOID)
+    (episode,) = analyse_gait(random_policy(env.action_space, 0), env, episodes=1, seed=0)
+    env.close()
+    assert episode.fell and 2 <= episode.length < 1000  # a random humanoid falls within a few dozen steps
+    assert len(episode.contacts[0]) == len(episode.contacts[1]) == episode.length
+    assert any(episode.contacts[0]) or any(episode.contacts[1])  # it starts standing on its feet
+    assert 0.0 <= episode.tilt_deg <= 180.0 and len(episode.arm_swing_rad) == 2
+
+
 @pytest.mark.myosuite
 @pytest.mark.slow
 @pytest.mark.parametrize(
@@ -204,3 +237,15 @@ def test_robot_recipes_run_at_the_smoke_preset(recipe, methods, runs, tmp_path):
     basis = SynergyBasis.load(seed / "sar" / "synergies.npz")
     assert basis.n_muscles == (17 if recipe == "humanoid" else 20)
     assert (tmp_path / recipe / "smoke" / "summary.csv").is_file()
+    if recipe == "humanoid":
+        figure, numbers = tmp_path / "gait.png", tmp_path / "gait.json"
+        done = subprocess.run(
+            [sys.executable, "-m", "sar.cli", "gait", str(seed / "sar"), str(seed / "e2e"), "-o", str(figure),
+             "--episodes", "2", "--json", str(numbers)],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert figure.stat().st_size > 0 and "SAR-RL (sar)" in done.stdout
+        gait = json.loads(numbers.read_text())
+        assert [row["run"] for row in gait["mean"]] == ["SAR-RL (sar)", "RL-E2E (e2e)"]
+        assert all(len(episodes) == 2 for episodes in gait["episodes"].values())

@@ -582,6 +582,51 @@ def video(
 
 
 @app.command()
+def gait(
+    runs: Annotated[list[Path], typer.Argument(help="run directories of walking policies (Humanoid-v*)")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="footfall figure (.png, .pdf or .svg)")],
+    episodes: Annotated[int, typer.Option(min=1, help="deterministic episodes per run")] = 5,
+    seed: Annotated[int, typer.Option(help="seed of the first episode (the same set for every run)")] = 0,
+    json_out: Annotated[Path | None, typer.Option("--json", help="also write each episode's numbers")] = None,
+) -> None:
+    """Cadence, step length, alternation, stance and posture of each run's final policy, and a footfall
+    diagram per run (the paper's "more natural gait" of SAR-RL on the Humanoid, as numbers)."""
+    import json
+
+    from sar.gait import analyse_gait, gait_table, plot_gait
+    from sar.report.figures import LABELS
+    from sar.runs import Run
+
+    if out.suffix not in (".png", ".pdf", ".svg"):
+        raise ValueError(f"{out}: name the figure .png, .pdf or .svg")
+    results, dt = {}, 0.0
+    for path in runs:
+        run = Run.open(path)
+        label = f"{LABELS.get(run.config.method.value, run.config.method.value)} ({path.name})"
+        env = run.make_env()
+        try:
+            dt = float(env.unwrapped.dt)
+            results[label] = analyse_gait(run.policy(), env, episodes, seed)
+        finally:
+            env.close()
+    plot_gait(results, out, dt=dt)
+    table = gait_table(results)
+    header = ("run", "fell", "steps/min", "step m", "CV", "m/s", "alt", "tilt")
+    _echo("{:<28} {:>5} {:>9} {:>7} {:>5} {:>5} {:>5} {:>5}".format(*header))
+    for row in table:
+        _echo(
+            f"{row['run']:<28} {row['fell']:>2}/{row['episodes']:<2} {row['cadence_spm']:>9.0f} "
+            f"{row['step_length_m']:>7.2f} {row['step_length_cv']:>5.2f} {row['speed_mps']:>5.2f} "
+            f"{row['alternation']:>5.2f} {row['tilt_deg']:>5.0f}"
+        )
+    if json_out is not None:
+        detail = {label: [e.summary() for e in eps] for label, eps in results.items()}
+        json_out.parent.mkdir(parents=True, exist_ok=True)
+        json_out.write_text(json.dumps({"command": _command(), "mean": table, "episodes": detail}, indent=1))
+    _echo(f"saved {out}" + (f" and {json_out}" if json_out else ""))
+
+
+@app.command()
 def poses(
     basis: Annotated[Path, typer.Argument(help="a synergy basis (.npz)")],
     task: Annotated[str, typer.Option(help="env id or task name the basis drives")],

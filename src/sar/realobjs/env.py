@@ -154,7 +154,11 @@ class RealObjectsReorientEnv(ReorientSAREnvV0):
                 )
             )
         self._lift_qpos = self._object_slide("z")
-        self._ids = [replace(ids, lift=self._start_lift(ids.hull)) for ids in self._ids]
+        own = {ids.body for ids in self._ids} | {self.obj_bid}
+        model = self.model
+        hand = [g for g in range(model.ngeom) if model.geom_contype[g] and model.geom_bodyid[g] not in own]
+        data = mujoco.MjData(model)  # scratch: the env's own data is left as MyoSuite set it
+        self._ids = [replace(ids, lift=self._start_lift(ids.hull, hand, data)) for ids in self._ids]
         self._switch(0)  # a consistent model before the first reset: only the first object present
 
     def _object_slide(self, axis: str) -> int:
@@ -166,13 +170,11 @@ class RealObjectsReorientEnv(ReorientSAREnvV0):
                 return int(model.jnt_qposadr[j])
         raise RuntimeError(f"MyoSuite's Object body has no slide joint along {axis}; the model changed")
 
-    def _start_lift(self, hull: int) -> float:
-        """Metres (>= 0) to raise hull ``hull`` from the start pose so it starts no deeper in the hand than
-        :data:`_START_DEPTH`: raised by the excess depth until none is left (the palm is tilted)."""
+    def _start_lift(self, hull: int, hand: list[int], data: mujoco.MjData) -> float:
+        """Metres (>= 0) to raise hull ``hull`` from the start pose so it starts no deeper in the ``hand``
+        geoms than :data:`_START_DEPTH`: raised by the excess depth until none is left (the palm is
+        tilted). ``data`` is scratch space."""
         model = self.model
-        data = mujoco.MjData(model)
-        own = {ids.body for ids in self._ids} | {self.obj_bid}
-        hand = [g for g in range(model.ngeom) if model.geom_contype[g] and model.geom_bodyid[g] not in own]
         lift = 0.0
         for _ in range(20):
             data.qpos[:] = self._init_qpos

@@ -1,0 +1,241 @@
+"""Gait of a walking policy from its foot contacts: cadence, step length, stance and swing, posture.
+
+Paper, Sec. "SAR efficiently yields robust humanoid locomotion": SAR-RL "yields a significantly more
+natural gait compared to baseline approaches (e.g., consistent cadence and step length; presence of stance
+and swing phases; arm swinging and upright posture)". The paper shows this in videos; here each of those
+words is a number measured from deterministic rollouts:
+
+- a *step* is a touchdown (a foot's contact with the floor beginning); cadence is steps per minute;
+- step length is the forward distance the centre of mass travels between successive touchdowns (robust to
+  feet that slide or shuffle), and its coefficient of variation says how consistent it is;
+- alternation is the fraction of successive touchdowns made by the other foot (1 for walking or running,
+  near 0 for hopping or dragging one foot);
+- stance is the fraction of time a foot is on the floor, flight the fraction with neither foot on it;
+- tilt is the torso's angle from vertical; arm swing the peak-to-peak range of the shoulders' flexion joints.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sar.policies import Policy
+from sar.rollout import run_episode
+
+
+@dataclass(frozen=True)
+class GaitModel:
+    """Names in a MuJoCo model that gait analysis reads."""
+
+    feet: tuple[str, str]  # geoms (left, right) whose floor contact makes a stance
+    floor: str  # the floor geom
+    trunk: str  # body whose z axis should point up
+    arms: tuple[str, ...] = ()  # shoulder flexion joints (arm swing)
+    forward: int = 0  # world axis of forward progress (gymnasium's Humanoid rewards +x velocity)
+
+
+GAIT_MODELS = {
+    "Humanoid": GaitModel(
+        feet=("left_foot", "right_foot"),
+        floor="floor",
+        trunk="torso",
+        arms=("left_shoulder1", "right_shoulder1"),
+    ),
+}
+
+
+def gait_model(env_id: str) -> GaitModel:
+    """The gait names for ``env_id`` (gymnasium's Humanoid-v*)."""
+    family = env_id.split("-")[0]
+    if family not in GAIT_MODELS:
+        known = ", ".join(f"{name}-v*" for name in GAIT_MODELS)
+        raise ValueError(f"gait analysis knows {known}; {env_id} is not one of them")
+    return GAIT_MODELS[family]
+
+
+@dataclass(frozen=True)
+class GaitEpisode:
+    """One episode's gait summary, and its contact pattern for a footfall diagram."""
+
+    length: int
+    fell: bool  # ended before the time limit (the humanoid's torso left its healthy height)
+    steps: int
+    cadence_spm: float
+    step_length_m: float
+    step_length_cv: float
+    speed_mps: float
+    alternation: float
+    stance: tuple[float, float]  # left, right
+    flight: float
+    tilt_deg: float
+    arm_swing_rad: tuple[float, ...]
+    contacts: tuple[tuple[bool, ...], tuple[bool, ...]]  # per step, left and right
+
+    def summary(self) -> dict[str, Any]:
+        data = asdict(self)
+        data.pop("contacts")
+        return data
+
+
+def _ids(model: Any, spec: GaitModel) -> dict[str, Any]:
+    import mujoco
+
+    def lookup(kind: Any, name: str, what: str) -> int:
+        index = mujoco.mj_name2id(model, kind, name)
+        if index < 0:
+            raise ValueError(f"the model has no {what} named {name!r} (gait names: {spec})")
+        return int(index)
+
+    geom, body, joint = mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
+    return {
+        "feet": [lookup(geom, name, "geom") for name in spec.feet],
+        "floor": lookup(geom, spec.floor, "geom"),
+        "trunk": lookup(body, spec.trunk, "body"),
+        "arms": [int(model.jnt_qposadr[lookup(joint, name, "joint")]) for name in spec.arms],
+    }
+
+
+def _on_floor(data: Any, foot: int, floor: int) -> bool:
+    for k in range(data.ncon):
+        pair = (int(data.contact[k].geom1), int(data.contact[k].geom2))
+        if pair in ((foot, floor), (floor, foot)):
+            return True
+    return False
+
+
+def _summarise(
+    contacts: np.ndarray, progress: np.ndarray, tilt: np.ndarray, arms: np.ndarray, dt: float, fell: bool
+) -> GaitEpisode:
+    """``contacts`` (T, 2) bools, ``progress`` (T,) forward CoM position after each step."""
+    length = len(progress)
+    touch = contacts[1:] & ~contacts[:-1]  # a touchdown at step t: off the floor at t - 1, on it at t
+    times, feet = np.nonzero(touch)
+    order = np.argsort(times, kind="stable")
+    times, feet = times[order] + 1, feet[order]
+    gaps = np.diff(progress[times]) if len(times) > 1 else np.array([])
+    step = float(np.mean(gaps)) if len(gaps) else float("nan")
+    duration = length * dt
+    return GaitEpisode(
+        length=length,
+        fell=fell,
+        steps=len(times),
+        cadence_spm=60.0 * len(times) / duration if duration else float("nan"),
+        step_length_m=step,
+        step_length_cv=float(np.std(gaps) / abs(step)) if len(gaps) > 1 and step else float("nan"),
+        speed_mps=float((progress[-1] - progress[0]) / duration) if length > 1 else float("nan"),
+        alternation=float(np.mean(feet[1:] != feet[:-1])) if len(feet) > 1 else float("nan"),
+        stance=(float(contacts[:, 0].mean()), float(contacts[:, 1].mean())),
+        flight=float((~contacts.any(axis=1)).mean()),
+        tilt_deg=float(np.degrees(np.mean(tilt))),
+        arm_swing_rad=tuple(float(np.ptp(arms[:, j])) for j in range(arms.shape[1])),
+        contacts=(tuple(contacts[:, 0].tolist()), tuple(contacts[:, 1].tolist())),
+    )
+
+
+def analyse_gait(
+    act: Policy, env: gym.Env, episodes: int, seed: int = 0, spec: GaitModel | None = None
+) -> list[GaitEpisode]:
+    """Roll out ``act`` on ``env`` (wrapped as the policy expects) for ``episodes`` and measure each gait."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1; got {episodes}")
+    base = env.unwrapped
+    spec = spec or gait_model(base.spec.id if base.spec else type(base).__name__)
+    ids = _ids(base.model, spec)
+    limit = env.spec.max_episode_steps if env.spec else None
+    out = []
+    for episode in range(episodes):
+        rows: dict[str, list[Any]] = {"contacts": [], "progress": [], "tilt": [], "arms": []}
+
+        def on_step(_action: np.ndarray, _info: dict, rows: dict = rows) -> bool:
+            data = base.data
+            rows["contacts"].append([_on_floor(data, foot, ids["floor"]) for foot in ids["feet"]])
+            rows["progress"].append(float(data.subtree_com[0][spec.forward]))
+            rows["tilt"].append(math.acos(max(-1.0, min(1.0, float(data.xmat[ids["trunk"]][8])))))
+            rows["arms"].append([float(data.qpos[a]) for a in ids["arms"]])
+            return True
+
+        outcome = run_episode(env, act, seed=seed if episode == 0 else None, on_step=on_step)
+        if outcome.length < 2:
+            raise ValueError(f"episode {episode} lasted {outcome.length} steps: too short to measure a gait")
+        fell = limit is not None and outcome.length < limit and not outcome.unstable
+        arms = np.asarray(rows["arms"], float).reshape(outcome.length, len(ids["arms"]))
+        out.append(
+            _summarise(
+                np.asarray(rows["contacts"], bool)[: outcome.length],
+                np.asarray(rows["progress"], float)[: outcome.length],
+                np.asarray(rows["tilt"], float)[: outcome.length],
+                arms,
+                float(base.dt),
+                fell,
+            )
+        )
+    return out
+
+
+def _mean(values: Sequence[float]) -> float:
+    """Mean of the defined values (nan, without a warning, when none is)."""
+    kept = [v for v in values if not math.isnan(v)]
+    return float(np.mean(kept)) if kept else float("nan")
+
+
+SCALARS = (
+    "length", "steps", "cadence_spm", "step_length_m", "step_length_cv", "speed_mps", "alternation",
+    "flight", "tilt_deg",
+)  # fmt: skip
+
+
+def gait_table(results: dict[str, list[GaitEpisode]]) -> list[dict[str, Any]]:
+    """Mean over episodes of each label's gait summary (one row per label)."""
+    rows = []
+    for label, eps in results.items():
+        row: dict[str, Any] = {"run": label, "episodes": len(eps), "fell": sum(e.fell for e in eps)}
+        row.update({key: _mean([float(getattr(e, key)) for e in eps]) for key in SCALARS})
+        row["stance"] = _mean([float(np.mean(e.stance)) for e in eps])
+        row["arm_swing_rad"] = _mean([float(np.mean(e.arm_swing_rad)) for e in eps if e.arm_swing_rad])
+        rows.append(row)
+    return rows
+
+
+def plot_gait(
+    results: dict[str, list[GaitEpisode]], out: str | Path, *, dt: float, seconds: float = 4.0
+) -> Path:
+    """Footfall diagrams (each label's first episode, its first ``seconds``) beside its gait numbers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    if out.suffix not in (".png", ".pdf", ".svg"):
+        raise ValueError(f"{out}: name the figure .png, .pdf or .svg")
+    labels: Sequence[str] = list(results)
+    fig, axes = plt.subplots(len(labels), 1, figsize=(9, 1.6 * len(labels) + 0.6), squeeze=False)
+    for ax, label, row in zip(axes[:, 0], labels, gait_table(results), strict=True):
+        first = results[label][0]
+        shown = min(first.length, int(seconds / dt))
+        for lane, (name, contact) in enumerate(zip(("left", "right"), first.contacts, strict=True)):
+            on = np.asarray(contact[:shown], bool)
+            edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
+            spans = [(a * dt, (b - a) * dt) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+            ax.broken_barh(spans, (lane - 0.35, 0.7), color="0.2" if name == "left" else "tab:orange")
+        ax.set_yticks([0, 1], ["left", "right"])
+        ax.set_xlim(0, shown * dt)
+        ax.set_title(
+            f"{label}: {row['cadence_spm']:.0f} steps/min, step {row['step_length_m']:.2f} m "
+            f"(CV {row['step_length_cv']:.2f}), {row['speed_mps']:.2f} m/s, alternation "
+            f"{row['alternation']:.2f}, tilt {row['tilt_deg']:.0f} deg, fell {row['fell']}/{row['episodes']}",
+            fontsize=8,
+            loc="left",
+        )
+    axes[-1, 0].set_xlabel("time (s); bars: foot on the floor")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
