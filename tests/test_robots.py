@@ -16,7 +16,7 @@ import pytest
 from sar import SynergyActionWrapper, SynergyBasis, record_activations
 from sar.activations import Probe
 from sar.envs import make_env
-from sar.gait import _summarise, analyse_gait, gait_model, gait_table
+from sar.gait import SETTLE_S, _summarise, analyse_gait, gait_model, gait_table
 from sar.policies import random_policy
 from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS
 from sar.robots.compat import _MujocoWithIntJointTypes, joint_type_check_fails
@@ -180,26 +180,41 @@ def test_the_blend_keeps_the_humanoids_torques_inside_their_bounds():
     env.close()
 
 
-def test_gait_numbers_of_a_known_alternating_pattern():
-    # left foot down for steps [0, 50) and [100, 150), right for [50, 100) and [150, 200); 1 cm per step
+def _gait(left, right, fell=False):
+    t = np.arange(len(left))
+    contacts = np.stack([left, right], axis=1)
+    return _summarise(contacts, 0.01 * t, np.zeros(len(t)), np.zeros((len(t), 0)), dt=0.015, fell=fell)
+
+
+def test_gait_numbers_of_known_contact_patterns():
     t = np.arange(200)
+    # walking: left down for [0, 50) and [100, 150), right for [50, 100) and [150, 200); 1 cm per step
     left = (t // 50) % 2 == 0
-    contacts = np.stack([left, ~left], axis=1)
-    episode = _summarise(contacts, 0.01 * t, np.zeros(200), np.zeros((200, 0)), dt=0.015, fell=False)
-    assert episode.steps == 3  # touchdowns at 50 (right), 100 (left), 150 (right); the start is not one
-    assert episode.cadence_spm == pytest.approx(60.0)  # 3 steps in 3 s
-    assert episode.step_length_m == pytest.approx(0.5) and episode.step_length_cv == pytest.approx(0.0)
-    assert episode.alternation == 1.0 and episode.flight == 0.0 and episode.stance == (0.5, 0.5)
-    assert episode.speed_mps == pytest.approx(1.99 / 3.0)
-    # the same foot twice (hopping on the left): alternation 0, and flight between the hops
-    hop = np.stack([(t // 25) % 2 == 0, np.zeros(200, bool)], axis=1)
-    hopping = _summarise(hop, 0.01 * t, np.zeros(200), np.zeros((200, 0)), dt=0.015, fell=True)
-    assert hopping.steps == 3 and hopping.alternation == 0.0 and hopping.flight == pytest.approx(0.5)
-    row = gait_table({"walk": [episode], "hop": [hopping]})[1]
-    assert row["fell"] == 1 and row["stance"] == pytest.approx(0.25) and np.isnan(row["arm_swing_rad"])
+    walk = _gait(left, ~left)
+    assert walk.steps == 3  # touchdowns at 50 (right), 100 (left), 150 (right); the first contact is not one
+    assert walk.cadence_spm == pytest.approx(80.0)  # one step per 50 steps of 15 ms
+    assert walk.step_length_m == pytest.approx(0.5) and walk.step_length_cv == pytest.approx(0.0)
+    assert walk.alternation == 1.0 and walk.flight == 0.0 and walk.stance == (0.5, 0.5)
+    assert walk.speed_mps == pytest.approx(0.01 / 0.015)
+    # hopping on the left foot: alternation 0, flight between the hops
+    hop = _gait((t // 25) % 2 == 0, np.zeros(200, bool), fell=True)
+    assert hop.steps == 3 and hop.alternation == 0.0 and hop.flight == pytest.approx(0.5)
+    # both feet landing together are one touchdown, and not an alternation
+    both = (t // 25) % 2 == 0
+    jump = _gait(both, both)
+    assert jump.steps == 3 and jump.alternation == 0.0 and jump.step_length_m == pytest.approx(0.5)
+    # the start's drop (no contact for 10 steps) is not flight, and a 2-step bounce is not a step
+    dropped = left.copy()
+    dropped[:10] = False
+    dropped[20:22] = False
+    late = _gait(dropped, ~left & (t >= 10))
+    assert late.steps == 3 and late.flight == 0.0 and late.stance[0] == pytest.approx(90 / 190)
+    row = gait_table({"walk": [walk], "hop": [hop]})[1]
+    assert row["fell"] == 1 and row["averaged"] == 1 and np.isnan(row["arm_swing_rad"])
+    assert gait_table({"both": [walk, hop]})[0]["averaged"] == 1  # the fallen episode is left out
 
 
-def test_gait_of_a_real_humanoid_rollout_and_unknown_envs():
+def test_gait_of_real_humanoid_rollouts_and_unknown_envs():
     with pytest.raises(ValueError, match="gait analysis knows Humanoid"):
         gait_model("myoLegWalk-v0")
     env = make_env(HUMANOID)
@@ -207,8 +222,15 @@ def test_gait_of_a_real_humanoid_rollout_and_unknown_envs():
     env.close()
     assert episode.fell and 2 <= episode.length < 1000  # a random humanoid falls within a few dozen steps
     assert len(episode.contacts[0]) == len(episode.contacts[1]) == episode.length
-    assert any(episode.contacts[0]) or any(episode.contacts[1])  # it starts standing on its feet
-    assert 0.0 <= episode.tilt_deg <= 180.0 and len(episode.arm_swing_rad) == 2
+    assert not (episode.contacts[0][0] or episode.contacts[1][0])  # it starts a little above the floor
+    assert any(episode.contacts[0]) or any(episode.contacts[1])  # and lands
+    assert np.isfinite(episode.tilt_deg) and len(episode.arm_swing_rad) == 2
+    assert episode.length * 0.015 < SETTLE_S and np.isnan(episode.arm_swing_rad).all()  # too short to swing
+    # a time limit is not a fall
+    short = gym.make(HUMANOID, max_episode_steps=10)
+    (cut,) = analyse_gait(lambda _obs: np.zeros(17), short, episodes=1)
+    short.close()
+    assert cut.length == 10 and not cut.fell and not cut.unstable
 
 
 @pytest.mark.myosuite
@@ -245,7 +267,13 @@ def test_robot_recipes_run_at_the_smoke_preset(recipe, methods, runs, tmp_path):
             capture_output=True, text=True, timeout=300,
         )  # fmt: skip
         assert done.returncode == 0, done.stderr[-3000:]
-        assert figure.stat().st_size > 0 and "SAR-RL (sar)" in done.stdout
+        assert figure.stat().st_size > 0 and "SAR-RL (seed0/sar)" in done.stdout
         gait = json.loads(numbers.read_text())
-        assert [row["run"] for row in gait["mean"]] == ["SAR-RL (sar)", "RL-E2E (e2e)"]
+        assert [row["run"] for row in gait["mean"]] == ["SAR-RL (seed0/sar)", "RL-E2E (seed0/e2e)"]
         assert all(len(episodes) == 2 for episodes in gait["episodes"].values())
+        assert all(np.isfinite(row["tilt_deg"]) and row["episodes"] == 2 for row in gait["mean"])
+        twice = subprocess.run(
+            [sys.executable, "-m", "sar.cli", "gait", str(seed / "sar"), str(seed / "sar"), "-o", "g.png"],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert twice.returncode == 2 and "given twice" in twice.stderr

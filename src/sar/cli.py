@@ -588,6 +588,9 @@ def gait(
     episodes: Annotated[int, typer.Option(min=1, help="deterministic episodes per run")] = 5,
     seed: Annotated[int, typer.Option(help="seed of the first episode (the same set for every run)")] = 0,
     json_out: Annotated[Path | None, typer.Option("--json", help="also write each episode's numbers")] = None,
+    checkpoint: Annotated[
+        bool, typer.Option(help="each run's latest checkpoint instead of its final policy")
+    ] = False,
 ) -> None:
     """Cadence, step length, alternation, stance and posture of each run's final policy, and a footfall
     diagram per run (the paper's "more natural gait" of SAR-RL on the Humanoid, as numbers)."""
@@ -602,20 +605,24 @@ def gait(
     results, dt = {}, 0.0
     for path in runs:
         run = Run.open(path)
-        label = f"{LABELS.get(run.config.method.value, run.config.method.value)} ({path.name})"
+        where = "/".join(path.resolve().parts[-2:])
+        label = f"{LABELS.get(run.config.method.value, run.config.method.value)} ({where})"
+        if label in results:
+            raise ValueError(f"{path}: given twice (or two runs named {where}); give each run once")
+        policy = run.policy("checkpoint" if checkpoint else "final")
         env = run.make_env()
         try:
             dt = float(env.unwrapped.dt)
-            results[label] = analyse_gait(run.policy(), env, episodes, seed)
+            results[label] = analyse_gait(policy, env, episodes, seed)
         finally:
             env.close()
     plot_gait(results, out, dt=dt)
     table = gait_table(results)
     header = ("run", "fell", "steps/min", "step m", "CV", "m/s", "alt", "tilt")
-    _echo("{:<28} {:>5} {:>9} {:>7} {:>5} {:>5} {:>5} {:>5}".format(*header))
+    _echo("{:<34} {:>5} {:>9} {:>7} {:>5} {:>5} {:>5} {:>5}".format(*header))
     for row in table:
         _echo(
-            f"{row['run']:<28} {row['fell']:>2}/{row['episodes']:<2} {row['cadence_spm']:>9.0f} "
+            f"{row['run']:<34} {row['fell']:>2}/{row['episodes']:<2} {row['cadence_spm']:>9.0f} "
             f"{row['step_length_m']:>7.2f} {row['step_length_cv']:>5.2f} {row['speed_mps']:>5.2f} "
             f"{row['alternation']:>5.2f} {row['tilt_deg']:>5.0f}"
         )

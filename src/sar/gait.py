@@ -16,6 +16,7 @@ words is a number measured from deterministic rollouts:
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -59,12 +60,25 @@ def gait_model(env_id: str) -> GaitModel:
     return GAIT_MODELS[family]
 
 
+MIN_OFF_S = 0.045
+"""A foot must be off the floor this long (3 Humanoid steps) before its next contact counts as a step:
+shorter lifts are bounces or scuffs, and count as stance."""
+
+SETTLE_S = 1.0
+"""Arm swing is measured after this much time on the floor (the arms settle from the start pose)."""
+
+
 @dataclass(frozen=True)
 class GaitEpisode:
-    """One episode's gait summary, and its contact pattern for a footfall diagram."""
+    """One episode's gait summary, and its contact pattern for a footfall diagram.
+
+    Everything but ``length``, ``fell``, ``unstable`` and ``contacts`` is measured from the first floor
+    contact on (the body starts in the air and drops for about 10 steps).
+    """
 
     length: int
-    fell: bool  # ended before the time limit (the humanoid's torso left its healthy height)
+    fell: bool  # the env terminated it (the humanoid's torso left its healthy height), not a time limit
+    unstable: bool  # stopped at a MuJoCo instability (sar.rollout)
     steps: int
     cadence_spm: float
     step_length_m: float
@@ -81,6 +95,80 @@ class GaitEpisode:
         data = asdict(self)
         data.pop("contacts")
         return data
+
+
+def debounce(on: np.ndarray, min_off: int) -> np.ndarray:
+    """``on`` (T,) with every off-run shorter than ``min_off`` steps between two contacts filled in."""
+    on = on.copy()
+    hits = np.flatnonzero(on)
+    for a, b in itertools.pairwise(hits):
+        if 1 < b - a <= min_off:
+            on[a:b] = True
+    return on
+
+
+def touchdowns(contacts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Times and feet of the touchdowns in ``contacts`` (T, 2): a foot on the floor at t, off at t - 1.
+
+    Two feet landing in one step are one touchdown, with foot -1 (both): neither foot alternated.
+    """
+    touch = contacts[1:] & ~contacts[:-1]
+    times = np.flatnonzero(touch.any(axis=1))
+    feet = np.where(touch[times].all(axis=1), -1, np.argmax(touch[times], axis=1))
+    return times + 1, feet
+
+
+def _summarise(
+    contacts: np.ndarray,
+    progress: np.ndarray,
+    tilt: np.ndarray,
+    arms: np.ndarray,
+    dt: float,
+    *,
+    fell: bool,
+    unstable: bool = False,
+) -> GaitEpisode:
+    """``contacts`` (T, 2) bools after each step, ``progress`` (T,) forward CoM position after each step,
+    ``tilt`` (T,) torso angle from vertical in radians, ``arms`` (T, J) shoulder angles."""
+    length = len(progress)
+    raw = contacts
+    min_off = max(1, round(MIN_OFF_S / dt))
+    contacts = np.stack([debounce(contacts[:, k], min_off) for k in range(2)], axis=1)
+    landed = np.flatnonzero(contacts.any(axis=1))
+    first = int(landed[0]) if len(landed) else length
+    window = slice(first, length)
+    times, feet = touchdowns(contacts[window])
+    times = times + first
+    nan = float("nan")
+    gaps = np.diff(progress[times])
+    step = float(np.mean(gaps)) if len(gaps) else nan
+    measured = contacts[window]
+    span = (length - 1 - first) * dt
+    settled = arms[min(length, first + round(SETTLE_S / dt)) :]
+    changes = [a != b and a >= 0 and b >= 0 for a, b in itertools.pairwise(feet)]
+
+    def share(on: np.ndarray) -> float:
+        return float(on.mean()) if len(on) else nan
+
+    return GaitEpisode(
+        length=length,
+        fell=fell,
+        unstable=unstable,
+        steps=len(times),
+        cadence_spm=60.0 * (len(times) - 1) / ((times[-1] - times[0]) * dt) if len(times) > 1 else nan,
+        step_length_m=step,
+        step_length_cv=float(np.std(gaps) / abs(step)) if len(gaps) > 1 and step else nan,
+        speed_mps=float((progress[-1] - progress[first]) / span) if span > 0 else nan,
+        alternation=float(np.mean(changes)) if changes else nan,
+        stance=(share(measured[:, 0]), share(measured[:, 1])),
+        flight=share(~measured.any(axis=1)),
+        tilt_deg=float(np.degrees(np.mean(tilt[window]))) if len(measured) else nan,
+        arm_swing_rad=tuple(
+            float(np.subtract(*np.percentile(settled[:, j], [95, 5]))) if len(settled) > 1 else nan
+            for j in range(arms.shape[1])
+        ),
+        contacts=(tuple(raw[:, 0].tolist()), tuple(raw[:, 1].tolist())),
+    )
 
 
 def _ids(model: Any, spec: GaitModel) -> dict[str, Any]:
@@ -109,35 +197,6 @@ def _on_floor(data: Any, foot: int, floor: int) -> bool:
     return False
 
 
-def _summarise(
-    contacts: np.ndarray, progress: np.ndarray, tilt: np.ndarray, arms: np.ndarray, dt: float, fell: bool
-) -> GaitEpisode:
-    """``contacts`` (T, 2) bools, ``progress`` (T,) forward CoM position after each step."""
-    length = len(progress)
-    touch = contacts[1:] & ~contacts[:-1]  # a touchdown at step t: off the floor at t - 1, on it at t
-    times, feet = np.nonzero(touch)
-    order = np.argsort(times, kind="stable")
-    times, feet = times[order] + 1, feet[order]
-    gaps = np.diff(progress[times]) if len(times) > 1 else np.array([])
-    step = float(np.mean(gaps)) if len(gaps) else float("nan")
-    duration = length * dt
-    return GaitEpisode(
-        length=length,
-        fell=fell,
-        steps=len(times),
-        cadence_spm=60.0 * len(times) / duration if duration else float("nan"),
-        step_length_m=step,
-        step_length_cv=float(np.std(gaps) / abs(step)) if len(gaps) > 1 and step else float("nan"),
-        speed_mps=float((progress[-1] - progress[0]) / duration) if length > 1 else float("nan"),
-        alternation=float(np.mean(feet[1:] != feet[:-1])) if len(feet) > 1 else float("nan"),
-        stance=(float(contacts[:, 0].mean()), float(contacts[:, 1].mean())),
-        flight=float((~contacts.any(axis=1)).mean()),
-        tilt_deg=float(np.degrees(np.mean(tilt))),
-        arm_swing_rad=tuple(float(np.ptp(arms[:, j])) for j in range(arms.shape[1])),
-        contacts=(tuple(contacts[:, 0].tolist()), tuple(contacts[:, 1].tolist())),
-    )
-
-
 def analyse_gait(
     act: Policy, env: gym.Env, episodes: int, seed: int = 0, spec: GaitModel | None = None
 ) -> list[GaitEpisode]:
@@ -147,7 +206,6 @@ def analyse_gait(
     base = env.unwrapped
     spec = spec or gait_model(base.spec.id if base.spec else type(base).__name__)
     ids = _ids(base.model, spec)
-    limit = env.spec.max_episode_steps if env.spec else None
     out = []
     for episode in range(episodes):
         rows: dict[str, list[Any]] = {"contacts": [], "progress": [], "tilt": [], "arms": []}
@@ -162,17 +220,18 @@ def analyse_gait(
 
         outcome = run_episode(env, act, seed=seed if episode == 0 else None, on_step=on_step)
         if outcome.length < 2:
-            raise ValueError(f"episode {episode} lasted {outcome.length} steps: too short to measure a gait")
-        fell = limit is not None and outcome.length < limit and not outcome.unstable
-        arms = np.asarray(rows["arms"], float).reshape(outcome.length, len(ids["arms"]))
+            why = "a MuJoCo instability" if outcome.unstable else "the env ended it"
+            raise ValueError(f"episode {episode} lasted {outcome.length} steps ({why}): no gait to measure")
+        n = outcome.length
         out.append(
             _summarise(
-                np.asarray(rows["contacts"], bool)[: outcome.length],
-                np.asarray(rows["progress"], float)[: outcome.length],
-                np.asarray(rows["tilt"], float)[: outcome.length],
-                arms,
+                np.asarray(rows["contacts"][:n], bool),
+                np.asarray(rows["progress"][:n], float),
+                np.asarray(rows["tilt"][:n], float),
+                np.asarray(rows["arms"][:n], float).reshape(n, len(ids["arms"])),
                 float(base.dt),
-                fell,
+                fell=outcome.terminated and not outcome.unstable,
+                unstable=outcome.unstable,
             )
         )
     return out
@@ -191,10 +250,19 @@ SCALARS = (
 
 
 def gait_table(results: dict[str, list[GaitEpisode]]) -> list[dict[str, Any]]:
-    """Mean over episodes of each label's gait summary (one row per label)."""
+    """Each label's gait: the mean over its episodes that neither fell nor went unstable (``averaged``
+    says how many), or over all of them when every one did (a gait cut short is still a gait)."""
     rows = []
-    for label, eps in results.items():
-        row: dict[str, Any] = {"run": label, "episodes": len(eps), "fell": sum(e.fell for e in eps)}
+    for label, every in results.items():
+        whole = [e for e in every if not (e.fell or e.unstable)]
+        eps = whole or every
+        row: dict[str, Any] = {
+            "run": label,
+            "episodes": len(every),
+            "fell": sum(e.fell for e in every),
+            "unstable": sum(e.unstable for e in every),
+            "averaged": len(eps),
+        }
         row.update({key: _mean([float(getattr(e, key)) for e in eps]) for key in SCALARS})
         row["stance"] = _mean([float(np.mean(e.stance)) for e in eps])
         row["arm_swing_rad"] = _mean([float(np.mean(e.arm_swing_rad)) for e in eps if e.arm_swing_rad])

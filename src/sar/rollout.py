@@ -43,6 +43,7 @@ class Episode:
     length: int
     unstable: bool
     last_info: dict[str, Any]
+    terminated: bool = False  # ended by the env's own termination (a fall), not a time limit
 
 
 def run_episode(
@@ -63,7 +64,7 @@ def run_episode(
     if on_reset is not None:
         on_reset()
     base = unstable_warnings(env)
-    total, length, info, done = 0.0, 0, {}, False
+    total, length, info, done, terminated = 0.0, 0, {}, False, False
     while not done:
         action = np.asarray(act(obs))
         obs, reward, terminated, truncated, info = env.step(action)
@@ -72,4 +73,4 @@ def run_episode(
         total += float(reward)
         length += 1
         done = bool(terminated or truncated)
-    return Episode(total, length, False, info)
+    return Episode(total, length, False, info, bool(terminated))
