@@ -2,9 +2,11 @@
 
 Usage: python examples/export_results.py runs/reorient/quick docs/results/reorient-quick
 
-Keeps each run's config.yaml, metrics.csv, done.json and eval/*.json (checkpoint evaluations included), the
-synergy phase's fit.json and synergies.npz (a few kB), and the experiment's summary.csv. Model weights,
-replay buffers, TensorBoard logs and activation recordings stay where they are.
+Keeps each run's config.yaml, metrics.csv, evals.csv (evaluations during training), contributions.csv
+(SAR-RL's synergy shares), done.json and eval/*.json (checkpoint evaluations included), the
+synergy phase's fit.json and synergies.npz (a few kB), and the experiment's summary.csv and experiment.json
+(the command that made it). Model weights, replay buffers, TensorBoard logs and activation recordings stay
+where they are.
 """
 
 from __future__ import annotations
@@ -13,7 +15,10 @@ import shutil
 import sys
 from pathlib import Path
 
-KEEP = ("config.yaml", "metrics.csv", "done.json", "fit.json", "synergies.npz", "summary.csv", "eval/*.json")
+KEEP = (
+    "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
+    "summary.csv", "experiment.json", "eval/*.json",
+)  # fmt: skip
 
 
 def export(src: Path, dest: Path) -> list[Path]:

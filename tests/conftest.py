@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from types import SimpleNamespace
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -111,12 +112,20 @@ def open_in_browser(page_path):
             pytest.fail(message)
         pytest.skip(message)
     errors: list[str] = []
+
+    def _media_abort(request: Any) -> bool:
+        """Chromium reads a video's metadata, then aborts the rest of a large file (preload="metadata"):
+        not a failure; whether each video loads is checked below."""
+        return request.resource_type == "media" and "ERR_ABORTED" in (request.failure or "")
+
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         page = browser.new_page()
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: errors.append(str(e)))
-        page.on("requestfailed", lambda r: errors.append(f"failed to load {r.url}"))
+        page.on(
+            "requestfailed", lambda r: None if _media_abort(r) else errors.append(f"failed to load {r.url}")
+        )
         page.goto(Path(page_path).resolve().as_uri(), wait_until="load")
         images = page.eval_on_selector_all(
             "img",

@@ -16,7 +16,10 @@ pytestmark = pytest.mark.skipif(not RESULTS.is_dir(), reason="docs/results/ not 
 
 
 def test_finds_the_quick_experiments_by_their_layout():
-    experiment, realobjs = find_experiments(RESULTS)  # reorient-quick, reorient-quick-realobjs
+    humanoid, experiment, realobjs = find_experiments(RESULTS)  # humanoid-quick, reorient-quick(-realobjs)
+    assert (humanoid.recipe, humanoid.preset, humanoid.seeds) == ("humanoid", "quick", [0])
+    scores = {r["method"]: r["return"] for r in humanoid.rows}
+    assert scores == pytest.approx({"sar": 3929.4, "e2e": 6558.07})  # as docs/results.md says
     assert (experiment.recipe, experiment.preset, experiment.seeds) == ("reorient", "quick", [0])
     assert {r.method for r in experiment.runs} == {"play", "sar", "e2e", "curr"}
     assert len(experiment.rows) == 9 and set(experiment.fits) == {0}
@@ -37,24 +40,35 @@ def test_finds_the_quick_experiments_by_their_layout():
 @pytest.fixture(scope="module")
 def quick_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
+    (out / "index.html").write_text("an older report")  # its folders go; nothing else does
+    for stale in (out / "e7" / "curves-gone.png", out / "e0" / "poses-0.png", out / "notes" / "keep.txt"):
+        stale.parent.mkdir(parents=True, exist_ok=True)
+        stale.write_text("stale")
     return build_report(RESULTS, out)
 
 
 @pytest.mark.slow
 def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     html = quick_report.read_text()
-    folder = quick_report.parent / "e0"
+    out = quick_report.parent
+    assert not (out / "e7").exists() and not (out / "e0" / "poses-0.png").exists()  # the older report's
+    assert (out / "notes" / "keep.txt").is_file()
+    # e0: the humanoid (scored by return), with its two rollout videos
+    for name in ("curves-Humanoid-v5", "zero-shot", "vaf", "aggregate", "contributions"):
+        assert f'src="e0/{name}.png"' in html and (out / "e0" / f"{name}.png").stat().st_size > 10_000
+    assert "sar sweep humanoid --preset quick --seeds 0 --methods sar,e2e" in html and "6558.07" in html
+    folder = out / "e1"
     for name in ("curves-myoHandReorient100-v0", "zero-shot", "vaf", "aggregate"):
         assert (folder / f"{name}.png").stat().st_size > 10_000 and (folder / f"{name}.svg").is_file()
-        assert f'src="e0/{name}.png"' in html
-    assert 'src="e0/poses-0.png"' in html  # docs/results/reorient-quick/seed0/synergies/poses.png
+        assert f'src="e1/{name}.png"' in html
+    assert 'src="e1/poses-0.png"' in html  # docs/results/reorient-quick/seed0/synergies/poses.png
     assert "sar run reorient --preset quick --methods sar,e2e,curr --seeds 0" in html
     assert "P(SAR-RL &gt; RL-E2E)" in html and "0.277" in html
-    assert html.count("<details>") == 4 + 5 and "sar train --config" in html  # one per run
+    assert html.count("<details>") == 3 + 4 + 5 and "sar train --config" in html  # one per run
     assert "Ablation: SAR-RL trained at each phi" in html and "Rollout videos" in html  # missing, listed
     assert "sar run reorient-phi --preset quick --seeds 0" in html
     for name in ("curves-sarHandReorientRealObjs-v0", "transfer", "contributions"):  # the real-object run
-        assert f'src="e1/{name}.png"' in html
+        assert f'src="e2/{name}.png"' in html
 
 
 @pytest.mark.slow
@@ -64,7 +78,7 @@ def test_report_opens_in_a_browser_without_errors(quick_report, tmp_path):
     shutil.copytree(quick_report.parent, moved)  # relative links: the folder works wherever it is copied
     seen = open_in_browser(moved / "index.html")
     assert seen["errors"] == [] and seen["title"].startswith("SAR report")
-    assert len(seen["images"]) == 5 + 7  # e0: 4 figures and the synergy poses; e1: 7 figures
+    assert len(seen["images"]) == 5 + 5 + 7  # e0: 5 figures; e1: 4 figures and the synergy poses; e2: 7
     assert all(i["w"] > 0 and i["h"] > 0 for i in seen["images"]), seen["images"]
-    assert len(seen["videos"]) == 2  # the two real-object rollouts of e1
+    assert len(seen["videos"]) == 2 + 2  # e0's two humanoid rollouts, e2's two real-object rollouts
     assert all(v["ready"] >= 1 and not v["error"] for v in seen["videos"]), seen["videos"]

@@ -100,7 +100,7 @@ def test_video_poses_and_report_of_the_smoke_run(smoke_run, tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     frames = iio.imread(video, plugin="FFMPEG", index=None)
     assert frames.shape[1:] == (96, 128, 3) and len(frames) >= 10 and frames.std() > 5  # drawn, not black
-    assert "1 episodes" in done.stdout and "MUJOCO_GL=" in done.stdout
+    assert "1 episodes" in done.stdout and "solved at the end" in done.stdout and "MUJOCO_GL=" in done.stdout
     poses = seed / "synergies" / "poses.png"
     done = _sar("poses", str(seed / "synergies" / "synergies.npz"), "--task", "reorient8", "-o", str(poses),
                 "--synergies", "2", "--hold-steps", "3", timeout=300)  # fmt: skip

@@ -574,10 +574,17 @@ def video(
         run_dir, out, env_id, episodes=episodes, seed=seed, which="checkpoint" if checkpoint else "final",
         width=width, height=height, progress=sys.stderr.isatty(),
     )  # fmt: skip
-    solved = sum(e["solved_final"] for e in done["episodes"])
+    from sar.runs import Run
+    from sar.tasks import Metric, task_for_env
+
+    metric = task_for_env(env_id or Run.open(run_dir).config.env_id).metric
+    if metric in (Metric.SUCCESS, Metric.SUCCESS_FINAL):
+        scored = f"{sum(e['solved_final'] for e in done['episodes'])} solved at the end"
+    else:
+        scored = "returns " + ", ".join(f"{e['return']:.0f} in {e['length']} steps" for e in done["episodes"])
     _echo(
         f"saved {out}: {done['frames']} frames at {done['fps']:.1f} fps, {episodes} episodes "
-        f"({solved} solved at the end), rendered with MUJOCO_GL={backend}"
+        f"({scored}), rendered with MUJOCO_GL={backend}"
     )
 
 

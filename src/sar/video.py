@@ -58,6 +58,10 @@ class Camera:
         choose_gl()
         unwrapped = env.unwrapped
         self.model, self.data = unwrapped.model, unwrapped.data
+        # the model's offscreen buffer caps the image (gymnasium's humanoid.xml asks for none: 640 x 480);
+        # it is a rendering setting only, so grow it to the size asked for
+        visual = self.model.vis.global_
+        visual.offwidth, visual.offheight = max(visual.offwidth, width), max(visual.offheight, height)
         try:
             self.renderer = mujoco.Renderer(self.model, height, width)
         except Exception as exc:  # the GL backend's own errors (no libOSMesa, no EGL device) vary by type

@@ -227,7 +227,10 @@ def vaf_curve(experiment: Experiment, path: Path) -> Figure:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"VAF of the play activations ({seeds_text(len(experiment.fits))})", fontsize=10)
-    caption = "Proportion of variance of the play policy's muscle activations explained by k PCA synergies."
+    caption = (
+        "Proportion of variance of the play policy's recorded activations (muscle activations; the applied "
+        "actions for the robots) explained by k PCA synergies."
+    )
     return Figure("vaf", "Number of synergies: VAF", save_figure(fig, path), caption)
 
 

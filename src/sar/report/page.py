@@ -4,6 +4,7 @@ folder: its table, figures, statistics, each run's config, the commands behind i
 from __future__ import annotations
 
 import html
+import re
 import shutil
 import subprocess
 from datetime import UTC, datetime
@@ -104,6 +105,10 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     results, out = Path(results), Path(out)
     experiments = find_experiments(results)
     out.mkdir(parents=True, exist_ok=True)
+    if (out / "index.html").is_file():  # a report was built here: drop its experiment folders, not to
+        for old in out.iterdir():  # leave figures of an experiment that is gone or numbered anew
+            if old.is_dir() and re.fullmatch(r"e\d+", old.name):
+                shutil.rmtree(old)
     sections = []
     for index, e in enumerate(experiments):
         figures, missing, stats = all_figures(e, out / f"e{index}")
