@@ -37,13 +37,27 @@ def test_finds_the_quick_experiments_by_their_layout():
     assert few["success_any"] == pytest.approx(0.241, abs=5e-4)  # as docs/results.md says
 
 
+def test_a_new_report_removes_only_the_folders_its_predecessor_wrote(tmp_path):
+    from sar.report.page import MANIFEST, _drop_previous
+
+    (tmp_path / MANIFEST).write_text('{"folders": ["e0", "e1", "e2"]}')
+    for name in ("e0", "e1", "e2"):
+        (tmp_path / name / "sub").mkdir(parents=True)
+    _drop_previous(tmp_path, keep=[tmp_path / "e1" / "sub", tmp_path])  # e1 holds an experiment's results
+    assert [p.name for p in sorted(tmp_path.iterdir()) if p.is_dir()] == ["e1"]
+    (tmp_path / MANIFEST).write_text("not json")
+    _drop_previous(tmp_path, keep=[])  # not a report of ours: nothing removed
+    assert (tmp_path / "e1").is_dir()
+
+
 @pytest.fixture(scope="module")
 def quick_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    (out / "index.html").write_text("an older report")  # its folders go; nothing else does
+    (out / ".sar-report.json").write_text('{"folders": ["e0", "e7", "notes", "../x"]}')  # an older report
     for stale in (out / "e7" / "curves-gone.png", out / "e0" / "poses-0.png", out / "notes" / "keep.txt"):
         stale.parent.mkdir(parents=True, exist_ok=True)
         stale.write_text("stale")
+    (out / "e9").mkdir()  # not the older report's: kept
     return build_report(RESULTS, out)
 
 
@@ -52,7 +66,7 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     html = quick_report.read_text()
     out = quick_report.parent
     assert not (out / "e7").exists() and not (out / "e0" / "poses-0.png").exists()  # the older report's
-    assert (out / "notes" / "keep.txt").is_file()
+    assert (out / "notes" / "keep.txt").is_file() and (out / "e9").is_dir()
     # e0: the humanoid (scored by return), with its two rollout videos
     for name in ("curves-Humanoid-v5", "zero-shot", "vaf", "aggregate", "contributions"):
         assert f'src="e0/{name}.png"' in html and (out / "e0" / f"{name}.png").stat().st_size > 10_000

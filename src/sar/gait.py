@@ -273,7 +273,8 @@ def gait_table(results: dict[str, list[GaitEpisode]]) -> list[dict[str, Any]]:
 def plot_gait(
     results: dict[str, list[GaitEpisode]], out: str | Path, *, dt: float, seconds: float = 4.0
 ) -> Path:
-    """Footfall diagrams (each label's first episode, its first ``seconds``) beside its gait numbers."""
+    """Footfall diagrams (each label's first episode that did not fall, else its first; its first
+    ``seconds``) beside the label's gait numbers."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -285,7 +286,9 @@ def plot_gait(
     labels: Sequence[str] = list(results)
     fig, axes = plt.subplots(len(labels), 1, figsize=(9, 1.6 * len(labels) + 0.6), squeeze=False)
     for ax, label, row in zip(axes[:, 0], labels, gait_table(results), strict=True):
-        first = results[label][0]
+        every = results[label]
+        shown_at = next((k for k, e in enumerate(every) if not (e.fell or e.unstable)), 0)
+        first = every[shown_at]
         shown = min(first.length, int(seconds / dt))
         for lane, (name, contact) in enumerate(zip(("left", "right"), first.contacts, strict=True)):
             on = np.asarray(contact[:shown], bool)
@@ -295,9 +298,10 @@ def plot_gait(
         ax.set_yticks([0, 1], ["left", "right"])
         ax.set_xlim(0, shown * dt)
         ax.set_title(
-            f"{label}: {row['cadence_spm']:.0f} steps/min, step {row['step_length_m']:.2f} m "
-            f"(CV {row['step_length_cv']:.2f}), {row['speed_mps']:.2f} m/s, alternation "
-            f"{row['alternation']:.2f}, tilt {row['tilt_deg']:.0f} deg, fell {row['fell']}/{row['episodes']}",
+            f"{label}, episode {shown_at + 1} shown; mean of {row['averaged']}: {row['cadence_spm']:.0f} "
+            f"steps/min, step {row['step_length_m']:.2f} m (CV {row['step_length_cv']:.2f}), "
+            f"{row['speed_mps']:.2f} m/s, alternation {row['alternation']:.2f}, "
+            f"tilt {row['tilt_deg']:.0f} deg, fell {row['fell']}/{row['episodes']}",
             fontsize=8,
             loc="left",
         )

@@ -4,6 +4,7 @@ folder: its table, figures, statistics, each run's config, the commands behind i
 from __future__ import annotations
 
 import html
+import json
 import re
 import shutil
 import subprocess
@@ -105,10 +106,7 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     results, out = Path(results), Path(out)
     experiments = find_experiments(results)
     out.mkdir(parents=True, exist_ok=True)
-    if (out / "index.html").is_file():  # a report was built here: drop its experiment folders, not to
-        for old in out.iterdir():  # leave figures of an experiment that is gone or numbered anew
-            if old.is_dir() and re.fullmatch(r"e\d+", old.name):
-                shutil.rmtree(old)
+    _drop_previous(out, [e.root for e in experiments] + [results])
     sections = []
     for index, e in enumerate(experiments):
         figures, missing, stats = all_figures(e, out / f"e{index}")
@@ -138,7 +136,28 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     )  # fmt: skip
     path = out / "index.html"
     path.write_text(text)
+    (out / MANIFEST).write_text(json.dumps({"folders": [f"e{i}" for i in range(len(experiments))]}))
     return path
+
+
+MANIFEST = ".sar-report.json"
+"""The experiment folders a report wrote; the next report into the same folder removes exactly these."""
+
+
+def _drop_previous(out: Path, keep: list[Path]) -> None:
+    """Remove the experiment folders of the report built in ``out`` before (so no figure of an experiment
+    that is gone or renumbered stays), never one that holds results or lies outside ``out``."""
+    try:
+        folders = json.loads((out / MANIFEST).read_text())["folders"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # no report of ours was built here
+    for name in folders:
+        old = (out / str(name)).resolve()
+        if not re.fullmatch(r"e\d+", old.name) or old.parent != out.resolve() or not old.is_dir():
+            continue
+        if any(k.resolve().is_relative_to(old) for k in keep):
+            continue  # a folder that holds results is never removed
+        shutil.rmtree(old)
 
 
 def _figure(f: Figure, out: Path) -> dict[str, str]:
