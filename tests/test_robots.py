@@ -277,7 +277,7 @@ def test_robot_recipes_run_at_the_smoke_preset(recipe, methods, runs, tmp_path):
             capture_output=True, text=True, timeout=300,
         )  # fmt: skip
         assert twice.returncode == 2 and "given twice" in twice.stderr
-        # gymnasium's humanoid.xml leaves a 640 x 480 offscreen buffer: a taller or wider video grows it
+        # gymnasium's MujocoEnv leaves a 480 x 480 offscreen buffer: a taller or wider video grows it
         video = tmp_path / "humanoid.mp4"
         done = subprocess.run(
             [sys.executable, "-m", "sar.cli", "video", str(seed / "sar"), "-o", str(video), "--episodes", "1",

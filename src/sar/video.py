@@ -58,8 +58,8 @@ class Camera:
         choose_gl()
         unwrapped = env.unwrapped
         self.model, self.data = unwrapped.model, unwrapped.data
-        # the model's offscreen buffer caps the image (gymnasium's humanoid.xml asks for none: 640 x 480);
-        # it is a rendering setting only, so grow it to the size asked for
+        # the model's offscreen buffer caps the image (gymnasium's MujocoEnv sets it to its own render size,
+        # 480 x 480 for Humanoid-v5); it is a rendering setting only, so grow it to the size asked for
         visual = self.model.vis.global_
         visual.offwidth, visual.offheight = max(visual.offwidth, width), max(visual.offheight, height)
         try:
