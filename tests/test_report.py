@@ -16,10 +16,15 @@ pytestmark = pytest.mark.skipif(not RESULTS.is_dir(), reason="docs/results/ not 
 
 
 def test_finds_the_quick_experiments_by_their_layout():
-    humanoid, experiment, realobjs = find_experiments(RESULTS)  # humanoid-quick, reorient-quick(-realobjs)
+    # humanoid-quick, reorient-quick(-realobjs), shadowhand-reorient-quick
+    humanoid, experiment, realobjs, shadow = find_experiments(RESULTS)
     assert (humanoid.recipe, humanoid.preset, humanoid.seeds) == ("humanoid", "quick", [0])
     scores = {r["method"]: r["return"] for r in humanoid.rows}
     assert scores == pytest.approx({"sar": 3929.4, "e2e": 6558.07})  # as docs/results.md says
+    assert (shadow.recipe, shadow.preset, shadow.seeds) == ("shadowhand-reorient", "quick", [0])
+    assert {r["method"]: r["success_final"] for r in shadow.rows} == {"sar": 0.0, "e2e": 0.0}
+    scores = {r["method"]: r["return"] for r in shadow.rows}
+    assert scores == pytest.approx({"sar": -202.37, "e2e": -190.97})  # as docs/results.md says
     assert (experiment.recipe, experiment.preset, experiment.seeds) == ("reorient", "quick", [0])
     assert {r.method for r in experiment.runs} == {"play", "sar", "e2e", "curr"}
     assert len(experiment.rows) == 9 and set(experiment.fits) == {0}
@@ -71,6 +76,7 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     for name in ("curves-Humanoid-v5", "zero-shot", "vaf", "aggregate", "contributions"):
         assert f'src="e0/{name}.png"' in html and (out / "e0" / f"{name}.png").stat().st_size > 10_000
     assert "sar sweep humanoid --preset quick --seeds 0 --methods sar,e2e" in html and "6558.07" in html
+    assert "Final scores: mean over" in html  # the humanoid has no zero-shot envs: its bars say so
     folder = out / "e1"
     for name in ("curves-myoHandReorient100-v0", "zero-shot", "vaf", "aggregate"):
         assert (folder / f"{name}.png").stat().st_size > 10_000 and (folder / f"{name}.svg").is_file()
@@ -78,11 +84,15 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     assert 'src="e1/poses-0.png"' in html  # docs/results/reorient-quick/seed0/synergies/poses.png
     assert "sar run reorient --preset quick --methods sar,e2e,curr --seeds 0" in html
     assert "P(SAR-RL &gt; RL-E2E)" in html and "0.277" in html
-    assert html.count("<details>") == 3 + 4 + 5 and "sar train --config" in html  # one per run
+    assert html.count("<details>") == 3 + 4 + 5 + 3 and "sar train --config" in html  # one per run
     assert "Ablation: SAR-RL trained at each phi" in html and "Rollout videos" in html  # missing, listed
     assert "sar run reorient-phi --preset quick --seeds 0" in html
     for name in ("curves-sarHandReorientRealObjs-v0", "transfer", "contributions"):  # the real-object run
         assert f'src="e2/{name}.png"' in html
+    # e3: the Shadow Hand's Reorient100, scored by success but with its dense return's curves beside it
+    for name in ("curves-sarShadowReorient100Dense-v0", "curves-sarShadowReorient100Dense-v0-return", "vaf"):
+        assert f'src="e3/{name}.png"' in html
+    assert "Return of the dense reward" in html
 
 
 @pytest.mark.slow
@@ -92,7 +102,7 @@ def test_report_opens_in_a_browser_without_errors(quick_report, tmp_path):
     shutil.copytree(quick_report.parent, moved)  # relative links: the folder works wherever it is copied
     seen = open_in_browser(moved / "index.html")
     assert seen["errors"] == [] and seen["title"].startswith("SAR report")
-    assert len(seen["images"]) == 5 + 5 + 7  # e0: 5 figures; e1: 4 figures and the synergy poses; e2: 7
+    assert len(seen["images"]) == 5 + 5 + 7 + 6  # e0: 5 figures; e1: 4 and the synergy poses; e2: 7; e3: 6
     assert all(i["w"] > 0 and i["h"] > 0 for i in seen["images"]), seen["images"]
-    assert len(seen["videos"]) == 2 + 2  # e0's two humanoid rollouts, e2's two real-object rollouts
+    assert len(seen["videos"]) == 2 + 2 + 2  # e0's two humanoid rollouts, e2's real objects, e3's Shadow Hand
     assert all(v["ready"] >= 1 and not v["error"] for v in seen["videos"]), seen["videos"]

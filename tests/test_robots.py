@@ -18,8 +18,9 @@ from sar.activations import Probe
 from sar.envs import make_env
 from sar.gait import SETTLE_S, _summarise, analyse_gait, gait_model, gait_table
 from sar.policies import random_policy
-from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS
+from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS, dense
 from sar.robots.compat import _MujocoWithIntJointTypes, joint_type_check_fails
+from sar.tasks import Metric, get_task
 
 ROBOT_ENVS = (SHADOW_PLAY, *SHADOW_VARIANTS.values(), *SHADOW_REORIENT.values(), HUMANOID)
 
@@ -73,6 +74,55 @@ def test_shadow_variants_change_only_the_object_and_target():
         again = pickle.loads(pickle.dumps(env))
         assert again.geometry == geometry and again.model.geom("object").type[0] == kind
     assert pickle.loads(pickle.dumps(make_env(SHADOW_REORIENT["8"]).unwrapped)).objects[0][0] in (3, 4, 5, 6)
+
+
+def test_dense_ids_are_named_as_gymnasium_robotics_names_its_own():
+    assert dense(SHADOW_PLAY) == "HandManipulateEggRotateDense-v1"
+    assert dense(SHADOW_REORIENT["100"]) == "sarShadowReorient100Dense-v0"
+    for bad in (dense(SHADOW_PLAY), "no-version-here-", "Humanoid"):
+        with pytest.raises(ValueError, match="not a sparse-reward Shadow Hand id"):
+            dense(bad)
+    from sar.experiments import get_recipe
+
+    for name in ("shadowhand-transfer", "shadowhand-reorient"):  # both recipes train on the dense reward
+        recipe = get_recipe(name)
+        for env_id in (recipe.play_env, recipe.train_env, *recipe.zero_shot, *recipe.transfer_envs):
+            assert "Dense-v" in env_id and get_task(env_id).metric is Metric.SUCCESS_FINAL
+
+
+@pytest.mark.myosuite
+@pytest.mark.parametrize("sparse", [SHADOW_PLAY, SHADOW_VARIANTS["cylinder"], SHADOW_REORIENT["8"]])
+def test_dense_twins_reward_minus_the_rotation_distance_and_score_the_same(sparse):
+    runs = {}
+    for env_id in (sparse, dense(sparse)):
+        env = make_env(env_id)
+        env.reset(seed=5)
+        env.action_space.seed(5)
+        steps = []
+        for _ in range(20):
+            _obs, reward, _term, _trunc, info = env.step(env.action_space.sample())
+            base = env.unwrapped
+            _d_pos, d_rot = base._goal_distance(base._get_achieved_goal(), base.goal)
+            steps.append((reward, float(d_rot), info["solved"]))
+        runs[env_id] = steps
+    sparse_steps, dense_steps = runs[sparse], runs[dense(sparse)]
+    # the same episode (the same object, goal and motion): only the reward differs
+    assert [s[1] for s in sparse_steps] == pytest.approx([s[1] for s in dense_steps])
+    assert [s[2] for s in sparse_steps] == [s[2] for s in dense_steps]
+    assert {r for r, *_ in sparse_steps} <= {-1.0, 0.0}
+    assert [r for r, *_ in dense_steps] == pytest.approx([-d for _, d, _ in dense_steps])
+    assert len({round(r, 6) for r, *_ in dense_steps}) > 10
+
+
+@pytest.mark.myosuite
+def test_videos_play_in_real_time_on_every_family():
+    from sar.video import _stride
+
+    # (env, control step): gymnasium-robotics steps 20 substeps of 2 ms; gymnasium's humanoid 5 of 3 ms;
+    # MyoSuite 5 of 2 ms (frame_skip, no dt attribute)
+    for env_id, dt in ((SHADOW_PLAY, 0.04), (HUMANOID, 0.015), ("myoHandReorient8-v0", 0.01)):
+        stride, fps = _stride(make_env(env_id))
+        assert stride * dt * fps == pytest.approx(1.0) and 24 <= fps <= 40, (env_id, stride, fps)
 
 
 @pytest.mark.myosuite
@@ -233,13 +283,24 @@ def test_gait_of_real_humanoid_rollouts_and_unknown_envs():
     assert cut.length == 10 and not cut.fell and not cut.unstable
 
 
+def _video(run, out, width: int, height: int) -> subprocess.CompletedProcess:
+    """`sar video` of one episode of ``run``, which must succeed."""
+    done = subprocess.run(
+        [sys.executable, "-m", "sar.cli", "video", str(run), "-o", str(out), "--episodes", "1",
+         "--width", str(width), "--height", str(height)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done
+
+
 @pytest.mark.myosuite
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("recipe", "methods", "runs"),
     [
         ("humanoid", "sar,e2e", ("sar", "e2e")),
-        ("shadowhand-transfer", "sar,e2e", ("sar", "e2e", "transfer/sarShadowCylinderRotate-v0/sar")),
+        ("shadowhand-transfer", "sar,e2e", ("sar", "e2e", "transfer/sarShadowCylinderRotateDense-v0/sar")),
         ("shadowhand-reorient", "sar,e2e", ("sar", "e2e")),
     ],
 )
@@ -279,10 +340,13 @@ def test_robot_recipes_run_at_the_smoke_preset(recipe, methods, runs, tmp_path):
         assert twice.returncode == 2 and "given twice" in twice.stderr
         # gymnasium's MujocoEnv leaves a 480 x 480 offscreen buffer: a taller or wider video grows it
         video = tmp_path / "humanoid.mp4"
-        done = subprocess.run(
-            [sys.executable, "-m", "sar.cli", "video", str(seed / "sar"), "-o", str(video), "--episodes", "1",
-             "--width", "704", "--height", "528"],
-            capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
-        assert done.returncode == 0, done.stderr[-3000:]
+        done = _video(seed / "sar", video, 704, 528)
         assert video.stat().st_size > 0 and "(returns " in done.stdout  # a humanoid is scored by return
+    if recipe == "shadowhand-reorient":  # the camera finds the Shadow Hand's object, and the goal beside it
+        import imageio.v3 as iio
+
+        video = tmp_path / "reorient.mp4"
+        done = _video(seed / "sar", video, 160, 128)
+        assert "at 25.0 fps" in done.stdout and "solved at the end" in done.stdout  # 40 ms control steps
+        frames = iio.imread(video, plugin="FFMPEG")
+        assert len(frames) > 100 and all(frame.std() > 20 for frame in frames[::10])  # never a blank wall

@@ -574,10 +574,9 @@ def video(
         run_dir, out, env_id, episodes=episodes, seed=seed, which="checkpoint" if checkpoint else "final",
         width=width, height=height, progress=sys.stderr.isatty(),
     )  # fmt: skip
-    from sar.runs import Run
     from sar.tasks import Metric, task_for_env
 
-    metric = task_for_env(env_id or Run.open(run_dir).config.env_id).metric
+    metric = task_for_env(done["env_id"]).metric
     if metric in (Metric.SUCCESS, Metric.SUCCESS_FINAL):
         scored = f"{sum(e['solved_final'] for e in done['episodes'])} solved at the end"
     else:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from sar.realobjs.catalog import REAL_OBJECTS
+from sar.robots import dense
 
 
 class Family(StrEnum):
@@ -59,6 +60,16 @@ def _spec(name: str, env_id: str, family: Family, metric: Metric, description: s
     return name, TaskSpec(name, env_id, family, metric, description)
 
 
+_SHADOW = (
+    ("shadow-egg", "HandManipulateEggRotate-v1", "Shadow Hand play: egg"),
+    ("shadow-capsule", "sarShadowCapsuleRotate-v0", "Shadow Hand: capsule (sar.robots)"),
+    ("shadow-cylinder", "sarShadowCylinderRotate-v0", "Shadow Hand: cylinder (sar.robots)"),
+    ("shadow-reorient8", "sarShadowReorient8-v0", "Shadow Hand play: 2 x 4 objects (sar.robots)"),
+    ("shadow-reorient100", "sarShadowReorient100-v0", "Shadow Hand train: 25 x 4 objects (sar.robots)"),
+)
+"""The Shadow Hand tasks: each with gymnasium-robotics' sparse reward and a ``-dense`` twin (what the robot
+recipes train on, :func:`sar.robots.dense`); both scored by ``is_success`` at the final step."""
+
 TASKS: dict[str, TaskSpec] = dict(
     [
         _spec("reorient8", "myoHandReorient8-v0", Family.HAND, Metric.SUCCESS, "play: 2 x 4 geometries"),
@@ -82,40 +93,13 @@ TASKS: dict[str, TaskSpec] = dict(
         ),
         _spec("walk-hilly", "myoLegHillyTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
         _spec("walk-stairs", "myoLegStairTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
-        _spec(
-            "shadow-egg",
-            "HandManipulateEggRotate-v1",
-            Family.ROBOT,
-            Metric.SUCCESS_FINAL,
-            "Shadow Hand play: egg",
-        ),
-        _spec(
-            "shadow-capsule",
-            "sarShadowCapsuleRotate-v0",
-            Family.ROBOT,
-            Metric.SUCCESS_FINAL,
-            "Shadow Hand: capsule (sar.robots)",
-        ),
-        _spec(
-            "shadow-cylinder",
-            "sarShadowCylinderRotate-v0",
-            Family.ROBOT,
-            Metric.SUCCESS_FINAL,
-            "Shadow Hand: cylinder (sar.robots)",
-        ),
-        _spec(
-            "shadow-reorient8",
-            "sarShadowReorient8-v0",
-            Family.ROBOT,
-            Metric.SUCCESS_FINAL,
-            "Shadow Hand play: 2 x 4 objects (sar.robots)",
-        ),
-        _spec(
-            "shadow-reorient100",
-            "sarShadowReorient100-v0",
-            Family.ROBOT,
-            Metric.SUCCESS_FINAL,
-            "Shadow Hand train: 25 x 4 objects (sar.robots)",
+        *(
+            spec
+            for name, env_id, description in _SHADOW
+            for spec in (
+                _spec(name, env_id, Family.ROBOT, Metric.SUCCESS_FINAL, f"{description}, sparse reward"),
+                _spec(f"{name}-dense", dense(env_id), Family.ROBOT, Metric.SUCCESS_FINAL, description),
+            )
         ),
         _spec("humanoid", "Humanoid-v5", Family.ROBOT, Metric.RETURN, "play and train (the paper's v2)"),
     ]

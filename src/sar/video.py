@@ -48,10 +48,11 @@ def _check_output(path: Path) -> tuple[str, str]:
 
 
 class Camera:
-    """A free camera that follows the body that matters: the held object (hand), the pelvis (legs)."""
+    """A free camera that follows the body that matters: the held object (MyoHand, Shadow Hand), the pelvis
+    (legs, humanoid)."""
 
     def __init__(
-        self, env: Any, width: int, height: int, follow: Sequence[str] = ("Object", "pelvis")
+        self, env: Any, width: int, height: int, follow: Sequence[str] = ("Object", "object", "pelvis")
     ) -> None:
         import mujoco
 
@@ -76,9 +77,16 @@ class Camera:
         legs = names[self.body] in ("pelvis", "root")
         self.camera.distance = 3.0 if legs else 0.45
         self.camera.azimuth, self.camera.elevation = (90.0, -15.0) if legs else (135.0, -25.0)
+        # gymnasium-robotics places its goal marker (the target object beside the hand) in a callback that
+        # only its own render() calls; its default camera looks from the other side
+        self._place_goal = getattr(unwrapped, "_render_callback", None)
+        if self._place_goal is not None and names[self.body] == "object":
+            self.camera.distance, self.camera.azimuth = 0.5, 55.0
 
     def frame(self, offset: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
         """The scene seen from the camera, looking at the followed body (plus ``offset``, metres)."""
+        if self._place_goal is not None:
+            self._place_goal()
         self.camera.lookat[:] = self.data.xpos[self.body] + np.asarray(offset)
         self.renderer.update_scene(self.data, camera=self.camera)
         return self.renderer.render().copy()
@@ -88,9 +96,13 @@ class Camera:
 
 
 def _stride(env: Any) -> tuple[int, float]:
-    """Render every ``stride``-th env step so the clip plays at about 30 fps in real time."""
+    """Render every ``stride``-th env step so the clip plays at about 30 fps in real time. The control
+    step is the env's ``dt`` (gymnasium's MujocoEnv, gymnasium-robotics: timestep x ``n_substeps``), else
+    MuJoCo's timestep x ``frame_skip`` (MyoSuite)."""
     unwrapped = env.unwrapped
-    dt = float(unwrapped.model.opt.timestep) * int(getattr(unwrapped, "frame_skip", 1))
+    dt = getattr(unwrapped, "dt", None)
+    if not isinstance(dt, float | int) or dt <= 0:
+        dt = float(unwrapped.model.opt.timestep) * int(getattr(unwrapped, "frame_skip", 1))
     stride = max(1, round(1 / (dt * TARGET_FPS)))
     return stride, 1 / (dt * stride)
 
@@ -117,7 +129,7 @@ def record_video(
     progress: bool = False,
 ) -> dict[str, Any]:
     """Render ``episodes`` of the run's deterministic policy on ``env_id`` (default: its own env) into
-    ``out``; returns what was recorded (frames, fps, per-episode return and success)."""
+    ``out``; returns what was recorded (the env id, frames, fps, per-episode return and success)."""
     from tqdm.auto import tqdm
 
     from sar.rollout import run_episode
@@ -156,7 +168,8 @@ def record_video(
         camera.close()
         env.close()
     _write(out, frames, fps)
-    return {"path": str(out), "frames": len(frames), "fps": fps, "episodes": record}
+    recorded = env_id or run.config.env_id
+    return {"path": str(out), "env_id": recorded, "frames": len(frames), "fps": fps, "episodes": record}
 
 
 def synergy_poses(

@@ -13,6 +13,10 @@
   with contact forces), SAR from it (N = 8 of 17), SAR-RL (phi 0.66) on the same env against RL-E2E at
   equal total samples; scored by return (the paper's table: SAR 6104 at 1.25M samples).
 
+Both Shadow Hand recipes train on the dense-reward twins of these ids (:func:`sar.robots.dense`: minus the
+rotation distance each step): on the library's sparse -1 per step, SAC learned nothing in the quick budget
+(docs/results.md). Success is scored the same on either.
+
 The paper gives neither recipe's budgets, N or phi for these systems: the values here are our choices,
 said so in docs/experiments.md, with the paper's 1.25M total for the humanoid.
 """
@@ -21,7 +25,7 @@ from __future__ import annotations
 
 from sar.agents import AgentConfig
 from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
-from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS
+from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS, dense
 from sar.train import Method
 
 _MEASURED = (
@@ -64,12 +68,12 @@ def _shadow_presets(*, transfer: int, paper_train: int, paper_why: str) -> dict[
 SHADOWHAND_TRANSFER = Recipe(
     name="shadowhand-transfer",
     description="Shadow Hand: play on the egg, SAR-RL on the capsule, zero-shot and trained on the cylinder",
-    play_env=SHADOW_PLAY,
-    train_env=SHADOW_VARIANTS["capsule"],
+    play_env=dense(SHADOW_PLAY),
+    train_env=dense(SHADOW_VARIANTS["capsule"]),
     n_synergies=10,
     phi=0.66,
-    zero_shot=(SHADOW_VARIANTS["cylinder"],),
-    transfer_envs=(SHADOW_VARIANTS["cylinder"],),
+    zero_shot=(dense(SHADOW_VARIANTS["cylinder"]),),
+    transfer_envs=(dense(SHADOW_VARIANTS["cylinder"]),),
     transfer_methods=(Method.SAR, Method.E2E),
     presets=_shadow_presets(
         transfer=1_000_000,
@@ -81,8 +85,8 @@ SHADOWHAND_TRANSFER = Recipe(
 SHADOWHAND_REORIENT = Recipe(
     name="shadowhand-reorient",
     description="Shadow Hand: play on 8 objects (2 x 4 shapes), SAR-RL on 100 (25 x 4), against RL-E2E",
-    play_env=SHADOW_REORIENT["8"],
-    train_env=SHADOW_REORIENT["100"],
+    play_env=dense(SHADOW_REORIENT["8"]),
+    train_env=dense(SHADOW_REORIENT["100"]),
     n_synergies=10,
     phi=0.66,
     zero_shot=(),

@@ -17,6 +17,7 @@ import numpy as np
 
 from sar.report.collect import Experiment, RunRecord
 from sar.report.stats import bootstrap_mean, curve_band, iqm, probability_of_improvement
+from sar.robots import is_dense
 from sar.tasks import Metric, task_for_env
 
 COLOURS = {"sar": "tab:blue", "curr": "tab:orange", "e2e": "tab:green", "play": "0.45"}
@@ -96,10 +97,13 @@ def _on_grid(curves: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[np.ndarr
     return [(grid, np.interp(grid, x, y)) for x, y in curves]
 
 
-def learning_curves(experiment: Experiment, env_id: str, runs: list[RunRecord], path: Path) -> Figure:
-    """Mean and 95% band over seeds per method, against samples counted from the start of play."""
+def learning_curves(
+    experiment: Experiment, env_id: str, runs: list[RunRecord], path: Path, *, by_return: bool = False
+) -> Figure:
+    """Mean and 95% band over seeds per method, against samples counted from the start of play; of the
+    task's headline metric, or of the episode return (``by_return``)."""
     plt = pyplot()
-    metric = task_for_env(env_id).metric
+    metric = Metric.RETURN if by_return else task_for_env(env_id).metric
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     sources, seeds = set(), 0
     for method in ORDER:
@@ -127,7 +131,14 @@ def learning_curves(experiment: Experiment, env_id: str, runs: list[RunRecord], 
         f"Learning curves on {env_id} ({source}); mean over seeds, band: 95% bootstrap interval "
         f"(shown with 2+ seeds). SAR-RL and RL+Curr start after their play run's samples."
     )
-    return Figure(f"curves-{env_id}", f"Learning curves, {env_id}", save_figure(fig, path), caption)
+    key, title = f"curves-{env_id}", f"Learning curves, {env_id}"
+    if by_return:
+        key, title = f"{key}-return", f"{title}: return"
+        caption += (
+            " Return of the dense reward (minus the rotation distance to the goal in radians, summed over "
+            "the episode's steps): it shows progress that the success rate does not yet."
+        )
+    return Figure(key, title, save_figure(fig, path), caption)
 
 
 Series = tuple[str, str, list[dict[str, float]]]
@@ -306,11 +317,20 @@ def all_figures(
             ),
             None if logged else "no run logged 2+ rows of metrics yet",
         )  # fmt: skip
+        if logged and task_for_env(env_id).metric.is_success and is_dense(env_id):
+            attempt(
+                f"curves-{env_id}-return", f"Learning curves, {env_id}: return",
+                lambda env_id=env_id, runs=runs: learning_curves(
+                    experiment, env_id, runs, out / f"curves-{env_id}-return.png", by_return=True
+                ),
+                None,
+            )  # fmt: skip
     evaluated = [r for r in targets if r.evals]
+    zero_shot = {e for r in evaluated for e in r.evals} - {r.config.env_id for r in evaluated}
     attempt(
-        "zero-shot", "Final and zero-shot scores",
-        lambda: score_bars(experiment, evaluated, out / "zero-shot.png",
-                           title="Trained env and zero-shot envs", key="zero-shot"),
+        "zero-shot", "Final and zero-shot scores" if zero_shot else "Final scores",
+        lambda: score_bars(experiment, evaluated, out / "zero-shot.png", key="zero-shot",
+                           title="Trained env and zero-shot envs" if zero_shot else "Final scores"),
         None if evaluated else "no target-task run has been evaluated yet (eval/<env>.json)",
     )  # fmt: skip
     transfers = [r for r in experiment.runs_of("transfer") if r.evals]

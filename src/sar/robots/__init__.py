@@ -9,6 +9,7 @@ made); :func:`adapt` is what :func:`sar.envs.make_env` applies to every goal-bas
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import gymnasium as gym
@@ -20,27 +21,47 @@ SHADOW_PLAY = "HandManipulateEggRotate-v1"
 HUMANOID = "Humanoid-v5"
 
 
+def dense(env_id: str) -> str:
+    """The dense-reward id of a Shadow Hand task, named as gymnasium-robotics names its own:
+    ``HandManipulateEggRotate-v1`` -> ``HandManipulateEggRotateDense-v1``, ``sarShadowCapsuleRotate-v0`` ->
+    ``sarShadowCapsuleRotateDense-v0``. The reward is then minus the rotation distance to the goal (radians,
+    every step) instead of -1 until success; ``is_success`` is the same. The robot recipes train on these:
+    on the sparse reward, SAC without hindsight relabelling learns nothing (docs/results.md, measured)."""
+    name, _, version = env_id.rpartition("-")
+    if not name or name.endswith("Dense") or not re.fullmatch(r"v\d+", version):
+        raise ValueError(f"{env_id!r} is not a sparse-reward Shadow Hand id")
+    return f"{name}Dense-{version}"
+
+
+def is_dense(env_id: str) -> bool:
+    """A Shadow Hand id with the dense reward (its return measures progress before any success)."""
+    return is_shadow(env_id) and "Dense-v" in env_id
+
+
 def is_shadow(env_id: str) -> bool:
+    sparse = env_id.replace("Dense-", "-")
     return (
         env_id.startswith("HandManipulate")
-        or env_id in SHADOW_VARIANTS.values()
-        or env_id in SHADOW_REORIENT.values()
+        or sparse in SHADOW_VARIANTS.values()
+        or sparse in SHADOW_REORIENT.values()
     )
 
 
 def register() -> None:
-    """The Shadow Hand variants of HandManipulateEggRotate-v1 (its kwargs and 100-step episodes)."""
+    """The Shadow Hand variants of HandManipulateEggRotate-v1 (its kwargs and 100-step episodes), each with
+    the library's sparse reward and as a :func:`dense` id with its dense one."""
     task = {"target_position": "ignore", "target_rotation": "xyz"}
     entries = [(env_id, "ShadowGeometryEnv", {"geometry": g}) for g, env_id in SHADOW_VARIANTS.items()]
     entries += [(env_id, "ShadowReorientEnv", {"objects": n}) for n, env_id in SHADOW_REORIENT.items()]
     for env_id, cls, kwargs in entries:
-        if env_id not in gym.registry:
-            gym.register(
-                id=env_id,
-                entry_point=f"sar.robots.shadow:{cls}",
-                kwargs={**kwargs, **task},
-                max_episode_steps=100,
-            )
+        for reward_type, name in (("sparse", env_id), ("dense", dense(env_id))):
+            if name not in gym.registry:
+                gym.register(
+                    id=name,
+                    entry_point=f"sar.robots.shadow:{cls}",
+                    kwargs={**kwargs, **task, "reward_type": reward_type},
+                    max_episode_steps=100,
+                )
 
 
 def prepare(env_id: str) -> None:
