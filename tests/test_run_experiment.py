@@ -170,10 +170,11 @@ def test_eval_command_on_a_sar_run(smoke_run):
 def test_play_command_trains_and_fits(tmp_path):
     out = tmp_path / "play"
     args = ["play", "reorient8", "--out", str(out), "--steps", "400", "--learning-starts", "100"]
-    done = _sar(*args, "--episodes", "4", "--n", "5", "--keep-percentile", "0", timeout=600)
+    done = _sar(*args, "--episodes", "4", "--n", "5", "--keep-percentile", "0", "--threads", "1", timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     assert (out / "synergies" / "synergies.npz").is_file() and (out / "final" / "model.zip").is_file()
     assert "-> 5 synergies, VAF" in done.stdout
+    assert json.loads((out / "done.json").read_text())["torch_threads"] == 1
 
 
 def test_locomotion_smoke_trains_sar_and_transfers_to_each_terrain(tmp_path):

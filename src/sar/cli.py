@@ -42,6 +42,9 @@ def _echo(line: str = "") -> None:
     typer.echo(line)
 
 
+_THREADS_HELP = "torch CPU threads (default: torch's, one per core); 1 for each of several runs side by side"
+
+
 @app.command()
 def collect(
     env_id: Annotated[str, typer.Argument(help="Gymnasium id, e.g. myoHandReorient8-v0")],
@@ -253,6 +256,7 @@ def train(
     ] = "fp32",
     eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
     eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,
+    threads: Annotated[int | None, typer.Option(min=1, help=_THREADS_HELP)] = None,
 ) -> None:
     """Train one run (SAC with the paper's settings); Ctrl-C checkpoints first, --resume continues."""
     from sar.train import TrainConfig
@@ -262,7 +266,7 @@ def train(
         given = [  # by name: typer may bring its own copy of click's ParameterSource enum
             name
             for name in ctx.params
-            if name not in ("config", "out", "resume")
+            if name not in ("config", "out", "resume", "threads")
             and getattr(ctx.get_parameter_source(name), "name", "") == "COMMANDLINE"
         ]
         if given:
@@ -289,8 +293,19 @@ def train(
             eval_every=eval_every,
             eval_episodes=eval_episodes,
         )
+    _set_threads(threads)
     run_dir = run_training(cfg, out, resume=resume)
     _echo(f"finished {cfg.method.value} on {cfg.env_id}: {cfg.steps} samples in {run_dir}")
+
+
+def _set_threads(threads: int | None) -> None:
+    """Limit torch's CPU threads (None: torch's default, one per core). ``sar run`` / ``sar sweep`` give each
+    job one thread per core it is pinned to; several ``sar train`` side by side should each get --threads 1,
+    or their default threads compete for the same cores."""
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
 
 
 def _env_id(name: str) -> str:
@@ -339,6 +354,7 @@ def play(
     ] = "fp32",
     eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
     eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,
+    threads: Annotated[int | None, typer.Option(min=1, help=_THREADS_HELP)] = None,
 ) -> None:
     """Train a play policy, record its activations and fit SAR from them (resumes an unfinished run)."""
     from sar.experiments.phases import fit_synergies_from_play
@@ -354,6 +370,7 @@ def play(
         eval_every=eval_every,
         eval_episodes=eval_episodes,
     )
+    _set_threads(threads)
     run_training(cfg, out, resume=(out / "config.yaml").exists())
     path = fit_synergies_from_play(
         out,

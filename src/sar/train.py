@@ -673,10 +673,13 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
         if stop.requested:
             raise RunInterrupted(f"stopped at step {agent.model.num_timesteps}; resume with --resume")
     _save_final(run_dir, agent, config)
+    import torch
+
     done = {
         "num_timesteps": int(agent.model.num_timesteps),
         "wall_clock_s": round(clock.elapsed(), 1),
         "eval_s": round(clock.eval_s, 3),
+        "torch_threads": torch.get_num_threads(),  # the last attempt's (sar train --threads, sweep's pinning)
     }
     write_json_atomically(run_dir / "done.json", done)
     venv.close()
