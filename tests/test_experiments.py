@@ -14,7 +14,7 @@ import pytest
 from sar.experiments import RECIPES, get_recipe, parse_methods, plan, total_samples
 from sar.experiments.phases import EvalPhase, SynergyPhase, TrainPhase
 from sar.experiments.runner import _core_slots, execute
-from sar.experiments.scheduler import Ending, attempts_path, read_attempts, run_attempt
+from sar.experiments.scheduler import Ending, attempts_path, critical_path_order, read_attempts, run_attempt
 from sar.experiments.summary import format_table, summarize
 from sar.train import Method
 
@@ -38,6 +38,23 @@ def test_every_method_gets_the_same_total_samples(name, preset, tmp_path):
     assert main == {budget.play + budget.train}
     # identical hyperparameters across the three conditions and the play run
     assert len({p.config.agent for p in phases if isinstance(p, TrainPhase)}) == 1
+
+
+def test_free_slots_take_the_longest_chain_of_training_first(tmp_path):
+    phases = plan(get_recipe("shadowhand-transfer"), "quick", "sar,e2e", [0], tmp_path)
+    root = tmp_path / "shadowhand-transfer" / "quick" / "seed0"
+    cylinder = root / "transfer" / "sarShadowCylinderRotateDense-v0"
+    order = [p.key for p in critical_path_order(phases)]
+    train = [k for k in order if any(p.key == k and isinstance(p, TrainPhase) for p in phases)]
+    # play 300k + the 300k SAR-RL runs waiting on it, and each 600k RL-E2E run, before SAR-RL's 300k alone
+    assert train == [root / "play", root / "e2e", cylinder / "e2e", root / "sar", cylinder / "sar"]
+    assert order.index(root / "synergies") < order.index(root / "play")  # bookkeeping first, once ready
+    # a resumed run counts what is left of it: the capsule's RL-E2E at 500k of 600k now comes after SAR-RL
+    e2e = next(p for p in phases if p.key == root / "e2e")
+    e2e.run_dir.mkdir(parents=True)
+    (e2e.run_dir / "metrics.csv").write_text("step,episodes\n500000,5000\n")
+    train = [k for k in (p.key for p in critical_path_order(phases)) if k in train]
+    assert train[-1] == root / "e2e" and train[:2] == [root / "play", cylinder / "e2e"]
 
 
 def test_plan_shares_play_and_orders_dependencies(tmp_path):

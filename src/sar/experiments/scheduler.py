@@ -199,6 +199,30 @@ class Outcome:
         return "pending"
 
 
+def critical_path_order(phases: Sequence[Phase]) -> list[Phase]:
+    """``phases`` in the order a free slot should take them when several are ready: bookkeeping phases
+    (no samples of their own: synergy fits, evaluations) first, being short and what others wait on or
+    what a user waits for; then training phases by their critical path, the samples left in them plus the
+    longest chain of training that waits on them, longest first (ties keep the plan's order). List order
+    alone ran a recipe's 600k-sample RL-E2E transfer run last, after the 300k SAR-RL runs queued before it.
+    """
+    keys = {p.key for p in phases}
+    waiting: dict[Any, list[Phase]] = {p.key: [] for p in phases}
+    for phase in phases:
+        for need in phase.needs:
+            if need in keys:
+                waiting[need].append(phase)
+    chain: dict[Any, int] = {}
+
+    def length(phase: Phase) -> int:
+        if phase.key not in chain:
+            rest = max(0, phase.steps - phase.steps_done())
+            chain[phase.key] = rest + max((length(p) for p in waiting[phase.key]), default=0)
+        return chain[phase.key]
+
+    return sorted(phases, key=lambda p: (p.steps > 0, -length(p)))
+
+
 def schedule(
     phases: Sequence[Phase],
     backend: Backend,
@@ -219,7 +243,7 @@ def schedule(
     keys = {p.key for p in phases}
     finished = {p.key for p in phases if p.done()}
     skipped = [p for p in phases if p.key in finished]
-    pending = [p for p in phases if p.key not in finished]
+    pending = critical_path_order([p for p in phases if p.key not in finished])
     submitted: dict[Any, Phase] = {}
     outcome = Outcome(done=[], skipped=skipped, failed=[], blocked=[])
     failed_keys: set[Any] = set()
