@@ -159,8 +159,15 @@ def bars(series: list[Series], envs: list[str], path: Path, *, title: str, key: 
         errors = np.array([[e.value - e.lo, e.hi - e.value] if e else [0, 0] for e in estimates]).T
         n = max((e.n for e in estimates if e), default=0)
         n_max = max(n_max, n)
-        ax.bar(xs, heights, width, yerr=errors if n > 1 else None, capsize=3, color=colour,
-               label=f"{label} ({seeds_text(n)})")  # fmt: skip
+        drawn = ax.bar(xs, heights, width, yerr=errors if n > 1 else None, capsize=3, color=colour,
+                       label=f"{label} ({seeds_text(n)})")  # fmt: skip
+        # the value on each bar: a success rate of 0 is otherwise a blank plot that looks broken
+        ax.bar_label(
+            drawn,
+            [(f"{h:.3f}" if metric.is_success else f"{h:,.0f}") if np.isfinite(h) else "" for h in heights],
+            fontsize=7,
+            padding=2,
+        )
     ax.set_xticks(np.arange(len(envs)), [task_for_env(e).name for e in envs])
     ax.set_ylabel(metric_label(metric, "eval")[1])
     if metric.is_success:
