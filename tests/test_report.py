@@ -16,8 +16,8 @@ pytestmark = pytest.mark.skipif(not RESULTS.is_dir(), reason="docs/results/ not 
 
 
 def test_finds_the_quick_experiments_by_their_layout():
-    # humanoid-quick, reorient-quick(-realobjs), shadowhand-reorient-quick
-    humanoid, experiment, realobjs, shadow = find_experiments(RESULTS)
+    # humanoid-quick, reorient-quick(-realobjs), shadowhand-reorient-quick, shadowhand-transfer-quick
+    humanoid, experiment, realobjs, shadow, transfer = find_experiments(RESULTS)
     assert (humanoid.recipe, humanoid.preset, humanoid.seeds) == ("humanoid", "quick", [0])
     scores = {r["method"]: r["return"] for r in humanoid.rows}
     assert scores == pytest.approx({"sar": 3929.4, "e2e": 6558.07})  # as docs/results.md says
@@ -25,6 +25,19 @@ def test_finds_the_quick_experiments_by_their_layout():
     assert {r["method"]: r["success_final"] for r in shadow.rows} == {"sar": 0.0, "e2e": 0.0}
     scores = {r["method"]: r["return"] for r in shadow.rows}
     assert scores == pytest.approx({"sar": -202.37, "e2e": -190.97})  # as docs/results.md says
+    assert (transfer.recipe, transfer.preset, transfer.seeds) == ("shadowhand-transfer", "quick", [0])
+    assert len(transfer.runs_of("transfer")) == 2 and len(transfer.rows) == 6
+    scores = {(r["method"], r["trained_on"][9:], r["eval_env"][9:]): r["return"] for r in transfer.rows}
+    assert scores == pytest.approx(  # as docs/results.md says
+        {
+            ("sar", "CapsuleRotateDense-v0", "CapsuleRotateDense-v0"): -170.4,
+            ("e2e", "CapsuleRotateDense-v0", "CapsuleRotateDense-v0"): -158.98,
+            ("sar", "CapsuleRotateDense-v0", "CylinderRotateDense-v0"): -190.34,
+            ("e2e", "CapsuleRotateDense-v0", "CylinderRotateDense-v0"): -189.9,
+            ("sar", "CylinderRotateDense-v0", "CylinderRotateDense-v0"): -180.67,
+            ("e2e", "CylinderRotateDense-v0", "CylinderRotateDense-v0"): -175.55,
+        }
+    )
     assert (experiment.recipe, experiment.preset, experiment.seeds) == ("reorient", "quick", [0])
     assert {r.method for r in experiment.runs} == {"play", "sar", "e2e", "curr"}
     assert len(experiment.rows) == 9 and set(experiment.fits) == {0}
@@ -84,7 +97,7 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     assert 'src="e1/poses-0.png"' in html  # docs/results/reorient-quick/seed0/synergies/poses.png
     assert "sar run reorient --preset quick --methods sar,e2e,curr --seeds 0" in html
     assert "P(SAR-RL &gt; RL-E2E)" in html and "0.277" in html
-    assert html.count("<details>") == 3 + 4 + 5 + 3 and "sar train --config" in html  # one per run
+    assert html.count("<details>") == 3 + 4 + 5 + 3 + 5 and "sar train --config" in html  # one per run
     assert "Ablation: SAR-RL trained at each phi" in html and "Rollout videos" in html  # missing, listed
     assert "sar run reorient-phi --preset quick --seeds 0" in html
     for name in ("curves-sarHandReorientRealObjs-v0", "transfer", "contributions"):  # the real-object run
@@ -93,6 +106,9 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     for name in ("curves-sarShadowReorient100Dense-v0", "curves-sarShadowReorient100Dense-v0-return", "vaf"):
         assert f'src="e3/{name}.png"' in html
     assert "Return of the dense reward" in html
+    # e4: the Shadow Hand's transfer between geometries: zero-shot and trained on the cylinder
+    for name in ("curves-sarShadowCylinderRotateDense-v0-return", "zero-shot", "transfer", "contributions"):
+        assert f'src="e4/{name}.png"' in html
 
 
 @pytest.mark.slow
@@ -102,7 +118,7 @@ def test_report_opens_in_a_browser_without_errors(quick_report, tmp_path):
     shutil.copytree(quick_report.parent, moved)  # relative links: the folder works wherever it is copied
     seen = open_in_browser(moved / "index.html")
     assert seen["errors"] == [] and seen["title"].startswith("SAR report")
-    assert len(seen["images"]) == 5 + 5 + 7 + 6  # e0: 5 figures; e1: 4 and the synergy poses; e2: 7; e3: 6
+    assert len(seen["images"]) == 5 + 5 + 7 + 6 + 9  # e0: 5; e1: 4 and the synergy poses; e2: 7; e3: 6; e4: 9
     assert all(i["w"] > 0 and i["h"] > 0 for i in seen["images"]), seen["images"]
-    assert len(seen["videos"]) == 2 + 2 + 2  # e0's two humanoid rollouts, e2's real objects, e3's Shadow Hand
+    assert len(seen["videos"]) == 2 + 2 + 2 + 4  # e0: humanoid, e2: real objects, e3-e4: Shadow Hand
     assert all(v["ready"] >= 1 and not v["error"] for v in seen["videos"]), seen["videos"]
