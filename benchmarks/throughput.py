@@ -139,7 +139,7 @@ def sps_after_start(rows: list[dict[str, str]], start: int) -> float:
 
 
 def read_rows(run_dir: Path) -> list[dict[str, str]]:
-    from sar.train import read_table
+    from sar.files import read_table
 
     return read_table(run_dir / "metrics.csv")
 

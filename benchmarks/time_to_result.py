@@ -172,7 +172,7 @@ def plot(curves: dict[str, list[dict[str, str]]], target: float, level: float, p
 
 
 def main() -> None:
-    from sar.train import read_table
+    from sar.files import read_table
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)

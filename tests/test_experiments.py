@@ -15,7 +15,7 @@ from sar.experiments import RECIPES, get_recipe, parse_methods, plan, total_samp
 from sar.experiments.phases import EvalPhase, SynergyPhase, TrainPhase
 from sar.experiments.runner import _core_slots, execute
 from sar.experiments.scheduler import Ending, attempts_path, critical_path_order, read_attempts, run_attempt
-from sar.experiments.summary import format_table, summarize
+from sar.report.summary import format_table, summarize
 from sar.train import Method
 
 
@@ -213,9 +213,11 @@ def test_attempt_records_survive_a_cut_line_and_one_process_runs_a_phase(tmp_pat
     assert read_attempts(phase) == [{"attempt": 1, "event": "start"}]
     with open(path.with_name(".attempt.lock"), "a+") as held:
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # another process is running it
-        with pytest.raises(ValueError, match="is being run by another process"):
-            run_attempt(phase, 2, threads=1)
+        assert run_attempt(phase, 2, threads=1) is Ending.BUSY  # not a failure: nothing ran
     assert not phase.key.exists()
+    end = read_attempts(phase)[-1]
+    assert (end["ending"], end["attempt"]) == ("busy", 2)
+    assert "is being run by another process" in end["detail"]
     assert run_attempt(phase, 3, threads=1) is Ending.DONE and phase.key.is_file()
 
 
@@ -260,7 +262,7 @@ def test_the_presets_table_in_the_docs_matches_the_code():
 
 
 def test_a_subset_basis_counts_the_wall_clock_of_the_fit_it_came_from(tmp_path):
-    from sar.experiments.summary import _fit_clock_s
+    from sar.report.summary import _fit_clock_s
 
     fit, subset = tmp_path / "synergies", tmp_path / "synergies-first8"
     fit.mkdir()

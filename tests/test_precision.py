@@ -70,8 +70,11 @@ def test_auto_precision_is_bf16_only_where_the_cpu_multiplies_bfloat16(monkeypat
     from sar.agents import AgentConfig, Precision, resolve_precision
 
     assert resolve_precision("fp32") is Precision.FP32 and resolve_precision("bf16") is Precision.BF16
-    monkeypatch.setattr(agents, "_cpu_has_bf16", lambda: True)
+    monkeypatch.setattr(agents, "_cpu_bf16_flags", lambda: ["amx_bf16"])
     assert resolve_precision("auto") is Precision.BF16
-    monkeypatch.setattr(agents, "_cpu_has_bf16", lambda: False)
+    assert agents.decide_precision("auto") == (Precision.BF16, "auto: cpu has amx_bf16")
+    monkeypatch.setattr(agents, "_cpu_bf16_flags", lambda: [])
     assert resolve_precision(Precision.AUTO) is Precision.FP32
+    assert "emulated" in agents.check_precision_runs_here("bf16")
+    assert agents.check_precision_runs_here("fp32") is None
     assert AgentConfig(**AgentConfig(precision="auto").to_dict()).precision is Precision.AUTO

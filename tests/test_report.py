@@ -45,14 +45,17 @@ def test_finds_the_quick_experiments_by_their_layout():
         r for r in experiment.rows if r["method"] == "sar" and r["eval_env"] == "myoHandReorient100-v0"
     )
     assert sar["samples_total"] == 550_000  # play 250k + SAR-RL 300k, as docs/results.md says
-    assert sar["success_any"] == pytest.approx(0.277, abs=5e-4)
+    # an unstable episode counts as a failure (docs/results.md: 0.277 with the one unstable episode left out)
+    assert sar["success_any"] == pytest.approx(0.276, abs=5e-4)
+    assert sar["success_any_stable"] == pytest.approx(0.277, abs=5e-4) and sar["unstable_episodes"] == 1
     # the run with the real objects: zero-shot on them, and the few-shot runs (role "transfer")
     assert (realobjs.recipe, realobjs.preset) == ("reorient", "quick")
     assert {r.method for r in realobjs.runs} == {"play", "sar", "e2e"}
     assert len(realobjs.runs_of("transfer")) == 2 and len(realobjs.rows) == 2 * 4 + 2
     few = next(r for r in realobjs.rows if r["method"] == "sar" and r["samples_total"] == 350_000)
     assert few["eval_env"] == "sarHandReorientRealObjs-v0"
-    assert few["success_any"] == pytest.approx(0.241, abs=5e-4)  # as docs/results.md says
+    assert few["success_any"] == pytest.approx(0.238, abs=5e-4)  # 7 unstable episodes counted as failures
+    assert few["success_any_stable"] == pytest.approx(0.241, abs=5e-4)  # as docs/results.md's tables say
 
 
 def test_a_new_report_removes_only_the_folders_its_predecessor_wrote(tmp_path):
@@ -96,7 +99,7 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
         assert f'src="e1/{name}.png"' in html
     assert 'src="e1/poses-0.png"' in html  # docs/results/reorient-quick/seed0/synergies/poses.png
     assert "sar run reorient --preset quick --methods sar,e2e,curr --seeds 0" in html
-    assert "P(SAR-RL &gt; RL-E2E)" in html and "0.277" in html
+    assert "P(SAR-RL &gt; RL-E2E)" in html and "0.276" in html
     assert html.count("<details>") == 3 + 4 + 5 + 3 + 5 and "sar train --config" in html  # one per run
     assert "Ablation: SAR-RL trained at each phi" in html and "Rollout videos" in html  # missing, listed
     assert "sar run reorient-phi --preset quick --seeds 0" in html

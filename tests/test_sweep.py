@@ -316,7 +316,11 @@ def test_ray_sweep_survives_a_killed_worker_and_matches_the_local_sweep(ray_clus
     for result in local.rglob("eval/*.json"):
         if victim in (out / result.relative_to(local)).parents:
             continue  # resumed with freshly seeded envs (sar.train): a different, equally valid run
-        assert json.loads((out / result.relative_to(local)).read_text()) == json.loads(result.read_text())
+        mine = json.loads((out / result.relative_to(local)).read_text())
+        theirs = json.loads(result.read_text())
+        # what they scored: the same step; the hashes are of each sweep's own saved files
+        assert mine.pop("scored")["step"] == theirs.pop("scored")["step"] == 600
+        assert mine == theirs
     # and a finished sweep re-invoked on the cluster does nothing (it does not even connect)
     again = _sar("sweep", str(spec), "--out", str(out), "--backend", "ray", "--address", address, env=env)
     assert again.returncode == 0 and "already done; nothing to run" in again.stdout

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.linalg import subspace_angles
 
 from conftest import mixed_sources
 from sar import SynergyBasis, n_for_vaf, vaf_curve
@@ -55,34 +56,87 @@ def test_scaling_hits_minus_one_and_one_exactly(synthetic):
     np.testing.assert_allclose(z.max(axis=0), 1.0, atol=1e-9)
 
 
-def test_synergies_ordered_by_variance_with_positive_peak(synthetic):
+def _directions(basis: SynergyBasis) -> np.ndarray:
+    """The columns of the affine decode map, as rows (N x M): decode(e_k) - decode(0)."""
+    n = basis.n_synergies
+    return basis.decode(np.eye(n)) - basis.decode(np.zeros(n))
+
+
+def _largest_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest principal angle, in degrees, between the row spaces of ``a`` and ``b``."""
+    return float(np.degrees(subspace_angles(a.T, b.T)).max())
+
+
+def _principal_subspace(data: np.ndarray, n: int) -> np.ndarray:
+    """The top-``n`` principal directions (rows), from an SVD of the centred data (not sklearn's PCA)."""
+    return np.linalg.svd(data - data.mean(axis=0), full_matrices=False)[2][:n]
+
+
+@pytest.fixture(scope="module")
+def noisy(synthetic):
+    """The synthetic data plus small noise: full rank (39), so no 6-D subspace holds them exactly and only
+    the top-6 principal subspace is the right span."""
     data, _, _ = synthetic
+    return data + np.random.default_rng(5).normal(scale=0.02, size=data.shape)
+
+
+def test_synergies_ordered_by_variance_with_positive_peak():
+    # Known answer: six unit-variance sources scaled by known, clearly different standard deviations and
+    # mixed by unit-norm muscle patterns, each with one dominant muscle of known sign. The variance a source
+    # accounts for is std**2 * |pattern|**2 = std**2, so the fit must list the sources by decreasing std
+    # (sources 4, 2, 5, 0, 3, 1) and give each synergy the sign that makes its dominant muscle positive.
+    _, sources, _ = mixed_sources(k=6, seed=11)
+    std = np.array([3.0, 1.0, 5.0, 2.0, 6.0, 4.0])
+    expected = [4, 2, 5, 0, 3, 1]
+    peak_muscle = np.array([3, 10, 17, 24, 31, 38])
+    peak_sign = np.array([1.0, -1.0, -1.0, 1.0, -1.0, 1.0])
+    patterns = np.random.default_rng(12).uniform(-0.3, 0.3, (6, 39))
+    patterns[np.arange(6), peak_muscle] = 3.0 * peak_sign
+    patterns /= np.linalg.norm(patterns, axis=1, keepdims=True)
+    data = (sources * std) @ patterns + 0.4
+
     basis = SynergyBasis.fit(data, 6)
-    patterns = basis.ica_mixing.T @ basis.pca_components
-    share = (
-        basis.encode(data).var(0) * ((basis.source_max - basis.source_min) / 2) ** 2 * (patterns**2).sum(1)
-    )
-    assert np.all(np.diff(share) <= 1e-9)
-    peaks = patterns[np.arange(6), np.abs(patterns).argmax(1)]
-    assert np.all(peaks > 0)
+    decoded = _directions(basis)  # row k: the muscle pattern synergy k adds (times a positive factor)
+    z = basis.encode(data)
+    for k, i in enumerate(expected):
+        upright = peak_sign[i] * patterns[i]  # the true pattern, dominant muscle positive
+        cosine = decoded[k] @ upright / np.linalg.norm(decoded[k])
+        assert cosine > 0.99, (k, i, cosine)
+        assert np.argmax(np.abs(decoded[k])) == peak_muscle[i] and decoded[k, peak_muscle[i]] > 0
+        assert np.corrcoef(z[:, k], peak_sign[i] * sources[:, i])[0, 1] > 0.99
 
 
-def test_same_seed_same_arrays_other_seed_same_span(synthetic):
-    data, _, _ = synthetic
-    a, b = SynergyBasis.fit(data, 6, seed=3), SynergyBasis.fit(data, 6, seed=3)
+def test_same_seed_same_arrays_other_seed_same_span(noisy):
+    a, b = SynergyBasis.fit(noisy, 6, seed=3), SynergyBasis.fit(noisy, 6, seed=3)
     assert a.equals(b)
-    c = SynergyBasis.fit(data, 6, seed=4)
-    np.testing.assert_allclose(c.decode(c.encode(data)), data, atol=1e-6)
+    c = SynergyBasis.fit(noisy, 6, seed=4)
+    assert not a.equals(c)  # another seed: another ICA run
+    assert a.reconstruction_vaf(noisy) < 0.999  # the data are not in any 6-D span
+    top, mean = _principal_subspace(noisy, 6), noisy.mean(axis=0)
+    for basis in (a, c):
+        # the decode map's columns span the top-6 principal subspace, and its offset lies on the affine
+        # subspace through the data mean
+        assert _largest_angle(_directions(basis), top) < 1e-6
+        offset = basis.decode(np.zeros(6)) - mean
+        np.testing.assert_allclose(offset - (offset @ top.T) @ top, 0.0, atol=1e-9)
+    assert _largest_angle(_directions(a), _directions(c)) < 1e-6
 
 
-def test_whitening_options_span_the_same_subspace(synthetic):
-    data, _, _ = synthetic
-    a = SynergyBasis.fit(data, 6, whiten="unit-variance")
-    b = SynergyBasis.fit(data, 6, whiten="arbitrary-variance")
+def test_whitening_options_span_the_same_subspace(noisy):
+    a = SynergyBasis.fit(noisy, 6, whiten="unit-variance")
+    b = SynergyBasis.fit(noisy, 6, whiten="arbitrary-variance")
     assert a.info["whiten"] != b.info["whiten"]
-    np.testing.assert_allclose(a.decode(a.encode(data)), b.decode(b.encode(data)), atol=1e-6)
+    assert _largest_angle(_directions(a), _directions(b)) < 1e-6
+    assert _largest_angle(_directions(a), _principal_subspace(noisy, 6)) < 1e-6
+    # min-max scaling makes the two one map (fit's docstring); the data are off the span, so equal
+    # reconstructions are a property of the two fits, not of the data
+    z = np.random.default_rng(3).uniform(-1, 1, (50, 6))
+    np.testing.assert_allclose(b.decode(z), a.decode(z), atol=1e-6)
+    reconstructed = a.decode(a.encode(noisy))
+    assert np.abs(reconstructed - noisy).max() > 0.05
+    np.testing.assert_allclose(b.decode(b.encode(noisy)), reconstructed, atol=1e-6)
     with pytest.raises(ValueError, match="whiten"):
-        SynergyBasis.fit(data, 6, whiten="yes")  # type: ignore[arg-type]
+        SynergyBasis.fit(noisy, 6, whiten="yes")  # type: ignore[arg-type]
 
 
 def test_subset_keeps_first_synergies_and_holds_the_rest_at_their_mean(synthetic):

@@ -36,24 +36,81 @@ def test_bad_configs_are_refused(tmp_path):
         TrainConfig.load(tmp_path / "c.yaml")
 
 
-def _start(config_path, out):
-    return subprocess.Popen(
-        [sys.executable, "-m", "sar.cli", "train", "--config", str(config_path), "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+SAFETY_NET_S = 900
+"""Only a backstop against a hung run: the tests wait on events (a stopped process, a metrics row), not
+on time, so a machine busy with other training only makes them slower."""
+TRAIN = ["train", "--threads", "1"]
+"""``sar train`` beside other work: one torch thread (default threads compete for busy cores; cli.py)."""
+
+_PAUSE_BEFORE_CHECKPOINT = """
+import os, signal, sys
+import sar.train
+from sar.cli import main
+
+stop_at, marker = int(sys.argv.pop(1)), sys.argv.pop(1)
+save = sar.train.save_checkpoint
+
+def save_or_pause(run_dir, agent, *args, **kwargs):
+    step = int(agent.model.num_timesteps)
+    if step >= stop_at:  # trained past the checkpoint on disk, about to write the next one: freeze here
+        with open(marker, "w") as f:
+            f.write(str(step))
+        os.kill(os.getpid(), signal.SIGSTOP)
+    return save(run_dir, agent, *args, **kwargs)
+
+patched = 0
+for module in [m for name, m in sys.modules.items() if name == "sar" or name.startswith("sar.")]:
+    for name, value in list(vars(module).items()):
+        if value is save:  # every module that imported it by name
+            setattr(module, name, save_or_pause)
+            patched += 1
+assert patched, "sar.train.save_checkpoint is not bound in any sar module"
+main()
+"""
+"""``sar train`` that stops itself (SIGSTOP) when it is about to checkpoint at step >= argv[1], after writing
+that step to the file argv[2]: a test can then kill it at a known point, however slow the machine."""
 
 
-def _wait_for_checkpoint(run, proc, at_least, timeout=240):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        step = checkpoint_step(run)
-        if step is not None and step >= at_least:
-            return step
-        assert proc.poll() is None, proc.stderr.read()
+def _start(config_path, out, log, pause_at=None):
+    """``sar train --config ... --out ...`` in a subprocess, stderr to ``log`` (a file: a pipe nobody reads
+    would fill up and block the run)."""
+    cli = ["-m", "sar.cli"]
+    if pause_at is not None:
+        cli = ["-c", _PAUSE_BEFORE_CHECKPOINT, str(pause_at), str(log.with_suffix(".paused"))]
+    with log.open("w") as err:  # the child keeps its own copy of the descriptor
+        return subprocess.Popen(
+            [sys.executable, *cli, *TRAIN, "--config", str(config_path), "--out", str(out)],
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+        )
+
+
+def _wait_until_stopped(proc, log):
+    """Block until ``proc`` has stopped itself (SIGSTOP); fail with its stderr if it exits instead."""
+    deadline = time.monotonic() + SAFETY_NET_S
+    while time.monotonic() < deadline:
+        pid, status = os.waitpid(proc.pid, os.WUNTRACED | os.WNOHANG)
+        if pid and os.WIFSTOPPED(status):
+            return
+        assert not pid, f"the run ended before pausing:\n{log.read_text()}"
+        time.sleep(0.2)  # a stopped process stays stopped: polling cannot miss it
+    proc.kill()
+    raise AssertionError(f"the run did not pause in {SAFETY_NET_S} s:\n{log.read_text()}")
+
+
+def _wait_for_metrics_row(run, proc, log):
+    """Block until the run has logged a complete metrics row (so it is training, with its SIGTERM handler
+    in place); return that row's step."""
+    metrics = run / "metrics.csv"
+    deadline = time.monotonic() + SAFETY_NET_S
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, f"the run ended early:\n{log.read_text()}"
+        lines = metrics.read_text().split("\n")[1:-1] if metrics.is_file() else []  # complete rows only
+        if lines:
+            return int(float(lines[-1].split(",")[0]))
         time.sleep(0.2)
-    raise AssertionError("no checkpoint in time")
+    proc.kill()
+    raise AssertionError(f"no metrics row in {SAFETY_NET_S} s:\n{log.read_text()}")
 
 
 @pytest.mark.myosuite
@@ -61,23 +118,28 @@ def _wait_for_checkpoint(run, proc, at_least, timeout=240):
 def test_kill_9_then_resume_continues_from_the_checkpoint(tmp_path):
     cfg = TrainConfig("myoHandReorient8-v0", 1200, agent=TINY, checkpoint_every=300)
     config_path = cfg.save(tmp_path / "config.yaml")
-    run = tmp_path / "run"
-    proc = _start(config_path, run)
-    _wait_for_checkpoint(run, proc, 600)
+    run, log = tmp_path / "run", tmp_path / "train.log"
+    # the run freezes as it is about to write the checkpoint at >= 900: it has trained past the one on disk
+    proc = _start(config_path, run, log, pause_at=900)
+    _wait_until_stopped(proc, log)
+    paused_at = int(log.with_suffix(".paused").read_text())
+    assert paused_at < cfg.steps  # paused in training, at a periodic checkpoint, not the final one
     proc.kill()  # SIGKILL: no chance to write anything more
     proc.wait()
+    assert proc.returncode == -signal.SIGKILL
     step = checkpoint_step(run)
-    assert 600 <= step < 1200
+    assert step is not None and paused_at - cfg.checkpoint_every <= step < paused_at  # lost 1..300 samples
+    assert not (run / "done.json").exists() and not (run / "final").exists()
     agent = Agent.load(run / "checkpoint", cfg.agent, None)
     assert agent.model.num_timesteps == step
     resumed = subprocess.run(
-        [sys.executable, "-m", "sar.cli", "train", "--config", str(run / "config.yaml"), "--resume"],
+        [sys.executable, "-m", "sar.cli", *TRAIN, "--config", str(run / "config.yaml"), "--resume"],
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=SAFETY_NET_S,
     )
     assert resumed.returncode == 0, resumed.stderr
-    assert TrainConfig.load(run / "config.yaml") == cfg
+    assert TrainConfig.load(run / "config.yaml").same_learning(cfg)  # the resume trained the same run
     final = Agent.load(run / "final", cfg.agent, None)
     assert final.model.num_timesteps == 1200
     # the checkpointed buffer came back: it holds every sample (capacity 5000), none lost, none repeated
@@ -87,10 +149,10 @@ def test_kill_9_then_resume_continues_from_the_checkpoint(tmp_path):
     assert (run / "checkpoint" / "rng.pkl").is_file()
     assert json.loads((run / "done.json").read_text())["wall_clock_s"] > 0
     again = subprocess.run(
-        [sys.executable, "-m", "sar.cli", "train", "--config", str(run / "config.yaml"), "--out", str(run)],
+        [sys.executable, "-m", "sar.cli", *TRAIN, "--config", str(run / "config.yaml"), "--out", str(run)],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=SAFETY_NET_S,
     )
     assert again.returncode == 0  # a finished run is not re-run
 
@@ -98,19 +160,22 @@ def test_kill_9_then_resume_continues_from_the_checkpoint(tmp_path):
 @pytest.mark.myosuite
 @pytest.mark.slow
 def test_sigterm_writes_a_checkpoint_first(tmp_path):
-    cfg = TrainConfig("myoHandReorient8-v0", 100_000, agent=TINY, checkpoint_every=100_000)
-    run = tmp_path / "run"
-    proc = _start(cfg.save(tmp_path / "config.yaml"), run)
-    deadline = time.time() + 120
-    while not (run / "metrics.csv").exists() and time.time() < deadline:
-        time.sleep(0.2)
-    time.sleep(2)
+    # no checkpoint before the signal (checkpoint_every = steps), a metrics row after every episode
+    cfg = TrainConfig(
+        "myoHandReorient8-v0", 100_000, agent=TINY, checkpoint_every=100_000, log_every_episodes=1
+    )
+    run, log = tmp_path / "run", tmp_path / "train.log"
+    proc = _start(cfg.save(tmp_path / "config.yaml"), run, log)
+    logged = _wait_for_metrics_row(run, proc, log)
+    assert checkpoint_step(run) is None
     os.kill(proc.pid, signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130
+    proc.wait(timeout=SAFETY_NET_S)
+    err = log.read_text()
+    assert proc.returncode == 130, err
     assert "resume with --resume" in err
     step = checkpoint_step(run)
-    assert step is not None and 0 < step < 100_000
+    assert step is not None and logged <= step < 100_000  # the stop's checkpoint, at or past the row seen
+    assert Agent.load(run / "checkpoint", cfg.agent, None).model.num_timesteps == step
     refused = subprocess.run(
         [
             sys.executable,
@@ -124,13 +189,13 @@ def test_sigterm_writes_a_checkpoint_first(tmp_path):
         ],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=SAFETY_NET_S,
     )
     assert refused.returncode == 2 and "pass --resume" in refused.stderr
 
 
 def test_recover_checkpoint_after_a_kill_between_renames(tmp_path):
-    from sar.train import recover_checkpoint
+    from sar.rundir import recover_checkpoint
 
     (tmp_path / "checkpoint.old").mkdir()
     (tmp_path / "checkpoint.old" / "state.json").write_text('{"num_timesteps": 300}')
@@ -157,12 +222,12 @@ def test_rng_states_come_back_from_a_checkpoint(tmp_path):
     import numpy as np
     import torch
 
-    from sar.train import _restore_rng_state, _rng_state
+    from sar.rundir import restore_rng_state, rng_state
 
     agent = _echo_agent()
     import pickle
 
-    (tmp_path / "rng.pkl").write_bytes(pickle.dumps(_rng_state(agent)))
+    (tmp_path / "rng.pkl").write_bytes(pickle.dumps(rng_state(agent)))
 
     def draws():
         return (
@@ -173,26 +238,27 @@ def test_rng_states_come_back_from_a_checkpoint(tmp_path):
         )
 
     first = draws()
-    _restore_rng_state(agent, tmp_path / "rng.pkl")
+    restore_rng_state(agent, tmp_path / "rng.pkl")
     assert draws() == first
 
 
 def test_a_second_process_on_one_run_directory_is_refused(tmp_path):
-    from sar.train import _exclusive, train
+    from sar.rundir import exclusive
+    from sar.train import train
 
     run = tmp_path / "run"
     run.mkdir()
     cfg = TrainConfig("myoHandReorient8-v0", 100, agent=TINY)
-    with _exclusive(run), pytest.raises(ValueError, match="being trained by another process"):
+    with exclusive(run), pytest.raises(ValueError, match="being trained by another process"):
         train(cfg, run)
 
 
 def test_resume_drops_metrics_rows_written_after_the_checkpoint(tmp_path):
-    from sar.train import _drop_metrics_after
+    from sar.files import drop_rows_after
 
     metrics = tmp_path / "metrics.csv"
     metrics.write_text("step,episodes,train/return,train/success_any,train/sps\n100,20,1,0,5\n300,40,2,0,5\n")
-    _drop_metrics_after(metrics, 200)
+    drop_rows_after(metrics, 200)
     assert metrics.read_text().splitlines() == [
         "step,episodes,train/return,train/success_any,train/sps",
         "100,20,1,0,5",
@@ -246,11 +312,12 @@ def test_sar_runs_record_synergy_contributions_for_the_report(tmp_path):
 
 
 def test_metrics_of_an_older_run_keep_their_header(tmp_path):
-    from sar.train import METRICS_COLUMNS, _append_csv
+    from sar.files import open_table
+    from sar.rundir import METRICS_COLUMNS
 
     old = "step,episodes,train/return,train/success_any,train/sps\n100,20,1,0,5\n"
     (tmp_path / "metrics.csv").write_text(old)
-    handle, writer = _append_csv(tmp_path / "metrics.csv", METRICS_COLUMNS)
+    handle, writer = open_table(tmp_path / "metrics.csv", METRICS_COLUMNS)
     writer.writerow(dict(zip(METRICS_COLUMNS, [200, 40, 2, 0, 5, 9.5], strict=True)))
     handle.close()
     assert (tmp_path / "metrics.csv").read_text() == old + "200,40,2,0,5\n"

@@ -13,10 +13,12 @@ from typing import Any
 
 import numpy as np
 
+from sar.errors import SarError
+
 HEADER_KEY = "header_json"
 
 
-class ArtefactError(ValueError):
+class ArtefactError(SarError):
     """A file that is missing, truncated, of another kind, of a newer format, or lacks arrays."""
 
 

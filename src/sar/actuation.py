@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from sar.envs import env_id
+from sar.errors import SarError
 
 _GAIN = 5.0  # MyoSuite's muscle sigmoid: 1 / (1 + exp(-5 (a - 0.5)))
 _PROBE_POINTS = 9
@@ -93,7 +94,7 @@ def probe_transform(env: gym.Env) -> ActionTransform:
     """
     space = env.action_space
     if not isinstance(space, gym.spaces.Box) or not np.all(np.isfinite(space.low) & np.isfinite(space.high)):
-        raise TypeError(f"expected a bounded Box action space; got {space}")
+        raise SarError(f"expected a bounded Box action space; got {space}")
     low = space.low.astype(np.float64)
     high = space.high.astype(np.float64)
     base = env.unwrapped
@@ -113,7 +114,7 @@ def probe_transform(env: gym.Env) -> ActionTransform:
         data.ctrl[:] = saved
     ctrl = np.stack(controls)  # (points x actuators)
     if ctrl.shape[1] != low.size:
-        raise ValueError(f"env writes {ctrl.shape[1]} controls for {low.size} action dimensions")
+        raise SarError(f"env writes {ctrl.shape[1]} controls for {low.size} action dimensions")
 
     sig = np.all(np.abs(ctrl - myosuite_sigmoid(grid)) < _MATCH_TOL, axis=0)
     span = np.where(high > low, high - low, 1.0)
@@ -124,7 +125,7 @@ def probe_transform(env: gym.Env) -> ActionTransform:
     )
     unknown = ~(sig | affine)
     if unknown.any():
-        raise ValueError(
+        raise SarError(
             f"actuators {np.nonzero(unknown)[0].tolist()} of {env_id(env)} map actions "
             "to controls by a function sar does not know (not identity, affine or MyoSuite's sigmoid); "
             "use decoding='direct'"

@@ -21,6 +21,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sar.errors import SarError
 from sar.policies import Policy
 from sar.synergies import as_enum
 
@@ -38,22 +39,67 @@ class Precision(StrEnum):
 def resolve_precision(precision: Precision | str, device: str = "cpu") -> Precision:
     """The precision ``auto`` stands for on this machine (others unchanged). On CPUs without bfloat16
     units torch emulates the products and bf16 would be slower, so ``auto`` falls back to fp32 there."""
+    return decide_precision(precision, device)[0]
+
+
+def decide_precision(precision: Precision | str, device: str = "cpu") -> tuple[Precision, str]:
+    """The precision to run and what decided it (e.g. ``'auto: cpu has amx_bf16'``), for the run's
+    records: runs of one sweep on different machines, or one run resumed elsewhere, must not silently
+    train in two precisions."""
     precision = as_enum(Precision, precision, "precision")
     if precision is not Precision.AUTO:
-        return precision
+        return precision, "asked for"
     if device.startswith("cuda"):
         import torch
 
-        return Precision.BF16 if torch.cuda.is_bf16_supported() else Precision.FP32
-    return Precision.BF16 if _cpu_has_bf16() else Precision.FP32
+        native = torch.cuda.is_bf16_supported()
+        name = torch.cuda.get_device_name()
+        chosen = Precision.BF16 if native else Precision.FP32
+        return chosen, f"auto: {name} {'has' if native else 'lacks'} bf16"
+    flags = _cpu_bf16_flags()
+    if flags:
+        return Precision.BF16, f"auto: cpu has {'+'.join(flags)}"
+    return Precision.FP32, "auto: cpu has neither amx_bf16 nor avx512_bf16"
 
 
-def _cpu_has_bf16() -> bool:
+def check_precision_runs_here(precision: Precision | str, device: str = "cpu") -> str | None:
+    """For a recorded precision about to be used again: raise if this machine cannot run it, or return a
+    one-line note when it runs but slowly (bf16 emulated on a CPU without bfloat16 units); None if fine."""
+    precision = as_enum(Precision, precision, "precision")
+    if precision is not Precision.BF16:
+        return None
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_bf16_supported():
+            raise SarError(
+                f"this run was recorded in bf16, which {torch.cuda.get_device_name()} does not support; "
+                "resume it on a machine with bf16 (or start a new run with --precision fp32)"
+            )
+        return None
+    if not _cpu_bf16_flags():
+        return (
+            "this run was recorded in bf16 and continues in bf16, emulated on this CPU (no amx_bf16 or "
+            "avx512_bf16): slower, same arithmetic"
+        )
+    return None
+
+
+def resolve_device(device: str) -> str:
+    """The torch device ``device`` stands for here ('auto': 'cuda' when torch sees a GPU, else 'cpu')."""
+    if device != "auto":
+        return device
+    import torch
+
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
+def _cpu_bf16_flags() -> list[str]:
     try:
-        flags = Path("/proc/cpuinfo").read_text()
+        flags = Path("/proc/cpuinfo").read_text().split()
     except OSError:
-        return False
-    return any(flag in flags.split() for flag in ("amx_bf16", "avx512_bf16"))
+        return []
+    return [flag for flag in ("amx_bf16", "avx512_bf16") if flag in flags]
 
 
 class Algo(StrEnum):
@@ -97,15 +143,15 @@ class AgentConfig:
         object.__setattr__(self, "precision", as_enum(Precision, self.precision, "precision"))
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         if self.n_envs < 1:
-            raise ValueError(f"n_envs must be >= 1; got {self.n_envs}")
+            raise SarError(f"n_envs must be >= 1; got {self.n_envs}")
         if not self.updates_per_step > 0:
-            raise ValueError(f"updates_per_step must be > 0; got {self.updates_per_step}")
+            raise SarError(f"updates_per_step must be > 0; got {self.updates_per_step}")
         if self.learning_rate <= 0 or self.batch_size < 1 or self.buffer_size < self.batch_size:
-            raise ValueError("learning_rate must be > 0 and buffer_size >= batch_size >= 1")
+            raise SarError("learning_rate must be > 0 and buffer_size >= batch_size >= 1")
         train_freq, gradient_steps = self.schedule()
         actual = gradient_steps / (train_freq * self.n_envs)
         if abs(actual - self.updates_per_step) > 1e-9:
-            raise ValueError(
+            raise SarError(
                 f"updates_per_step={self.updates_per_step} with n_envs={self.n_envs} cannot be scheduled "
                 f"exactly (nearest: {actual:g}); updates_per_step x n_envs must be an integer or 1/integer"
             )
@@ -139,11 +185,26 @@ def _algo_class(algo: Algo) -> Any:
         try:
             from sb3_contrib import TQC
         except ImportError as exc:
-            raise ValueError("algo 'tqc' needs sb3-contrib: pip install sb3-contrib") from exc
+            raise SarError("algo 'tqc' needs sb3-contrib: pip install sb3-contrib") from exc
         return TQC
     from stable_baselines3 import SAC
 
     return SAC
+
+
+def learner_settings(config: AgentConfig) -> dict[str, Any]:
+    """The SB3 constructor arguments that ``config`` sets (all but the policy and its networks)."""
+    train_freq, gradient_steps = config.schedule()
+    return {
+        "learning_rate": linear_schedule(config.learning_rate),
+        "buffer_size": config.buffer_size,
+        "learning_starts": config.learning_starts,
+        "batch_size": config.batch_size,
+        "tau": config.tau,
+        "gamma": config.gamma,
+        "train_freq": train_freq,
+        "gradient_steps": gradient_steps,
+    }
 
 
 def _optimizer_kwargs(config: AgentConfig) -> dict[str, Any]:
@@ -184,24 +245,34 @@ class Agent:
     @classmethod
     def create(cls, config: AgentConfig, venv: Any, seed: int, total_steps: int | None = None) -> Agent:
         """A fresh model on ``venv`` (from :func:`make_vec_env`)."""
-        train_freq, gradient_steps = config.schedule()
         model = _algo_class(config.algo)(
             "MlpPolicy",
             venv,
-            learning_rate=linear_schedule(config.learning_rate),
-            buffer_size=config.buffer_size,
-            learning_starts=config.learning_starts,
-            batch_size=config.batch_size,
-            tau=config.tau,
-            gamma=config.gamma,
-            train_freq=train_freq,
-            gradient_steps=gradient_steps,
+            **learner_settings(config),
             policy_kwargs={"net_arch": list(config.net_arch), "optimizer_kwargs": _optimizer_kwargs(config)},
             seed=seed,
             device=config.device,
             verbose=0,
         )
         _set_precision(model, config)
+        return cls(model, config, venv)
+
+    @classmethod
+    def continue_from(cls, directory: str | Path, config: AgentConfig, venv: Any, seed: int) -> Agent:
+        """A saved agent's weights, optimisers and normaliser, trained on under ``config`` and ``seed``
+        (RL+Curr): every learner setting (:func:`learner_settings`) is the new run's, not the saved
+        model's, and the step counter starts at 0. The replay buffer is not loaded here."""
+        directory = Path(directory)
+        if not (directory / "model.zip").is_file():
+            raise SarError(f"{directory}: no model.zip; not a saved agent")
+        settings = {**learner_settings(config), "learning_starts": 0}  # the policy acts from the start
+        model = _algo_class(config.algo).load(
+            directory / "model.zip", env=venv, device=config.device, seed=seed, **settings
+        )
+        model.num_timesteps = 0
+        model.set_random_seed(seed)
+        _set_precision(model, config)
+        load_normalizer(venv, directory / "obs_norm.npz")
         return cls(model, config, venv)
 
     def policy(self, deterministic: bool = True) -> Policy:
@@ -240,7 +311,7 @@ class Agent:
         normaliser statistics are restored into it."""
         directory = Path(directory)
         if not (directory / "model.zip").is_file():
-            raise ValueError(f"{directory}: no model.zip; not a saved agent")
+            raise SarError(f"{directory}: no model.zip; not a saved agent")
         model = _algo_class(config.algo).load(directory / "model.zip", env=venv, device=config.device)
         _set_precision(model, config)
         if venv is None:
@@ -284,7 +355,7 @@ class FrozenNormalizer:
     @classmethod
     def load(cls, path: Path) -> FrozenNormalizer:
         if not path.is_file():
-            raise ValueError(f"{path}: missing; the policy's observation statistics were not saved")
+            raise SarError(f"{path}: missing; the policy's observation statistics were not saved")
         with np.load(path, allow_pickle=False) as data:
             return cls(
                 data["mean"],

@@ -1,12 +1,14 @@
 """The ``sar`` command: collect activations, fit a basis, inspect files, roll out a wrapped env, train,
 play (train + fit), evaluate, run whole paper experiments, and sweep many of them (here or on Ray).
 
-Every user error (bad path, corrupt file, bad numbers) ends with one line on stderr and exit code 2.
+Every user error (bad path, corrupt file, bad numbers) ends with one line on stderr and exit code 2; any
+other exception is a bug and keeps its traceback (:func:`user_error`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from enum import StrEnum
 from pathlib import Path
@@ -14,6 +16,8 @@ from typing import Annotated, Any
 
 import numpy as np
 import typer
+
+from sar.errors import SarError
 
 app = typer.Typer(
     help="SAR: learn muscle synergies from play and use them as an RL action space.",
@@ -55,7 +59,13 @@ def collect(
     keep_percentile: Annotated[
         float | None, typer.Option(min=0, max=100, help="keep episodes with return >= this percentile")
     ] = None,
-    stochastic: Annotated[bool, typer.Option(help="sample a model's actions instead of its mean")] = False,
+    deterministic: Annotated[
+        bool,
+        typer.Option(
+            "--deterministic/--stochastic",
+            help="a model's mean actions instead of its sampled ones (default: sampled, as it acts)",
+        ),
+    ] = False,
     algo: Annotated[str, typer.Option(help="algorithm of a model given by path: sac, tqc, td3, ppo")] = "sac",
 ) -> None:
     """Roll out a policy and record one activation frame per env step."""
@@ -67,7 +77,7 @@ def collect(
         episodes,
         seed,
         keep_percentile=keep_percentile,
-        deterministic=not stochastic,
+        deterministic=deterministic,
         algo=algo,
         progress=sys.stderr.isatty(),
     )
@@ -77,6 +87,10 @@ def collect(
         f"recorded {acts.frames.shape[0]} frames x {acts.n_muscles} {acts.probe.value} from "
         f"{len(acts.episode_lengths)} episodes of {acts.env_id} "
         f"(dropped: {info['unstable_episodes']} unstable, {info['filtered_episodes']} filtered)"
+    )
+    _echo(
+        f"{acts.recording} recording: {acts.distinct_episodes} distinct episodes, "
+        f"{acts.distinct_frames} distinct frames"
     )
     _echo(
         f"mean return {acts.episode_returns.mean():.3f}; "
@@ -128,6 +142,7 @@ def fit(
     acts = ActivationSet.load(activations)
     curve = vaf_curve(acts.frames)
     chosen = n if n is not None else n_for_vaf(curve, vaf)
+    repeats = acts.check_fit(chosen)  # refuses too few distinct frames for `chosen` synergies
     data_space = space.value if space else ("activation" if acts.probe is Probe.MUSCLE else "action")
     basis, messages = fit_reporting_warnings(
         acts.frames,
@@ -141,11 +156,18 @@ def fit(
             "env_id": acts.env_id,
             "episodes": len(acts.episode_lengths),
             "policy": acts.info.get("policy"),
+            "recording": acts.recording,
+            "distinct_episodes": acts.distinct_episodes,
+            "distinct_frames": acts.distinct_frames,
         },
     )
-    for message in messages:
+    for message in repeats + messages:
         typer.echo(f"warning: {message}", err=True)
-    _echo(f"{acts.frames.shape[0]} frames x {acts.n_muscles} muscles from {acts.env_id}")
+    _echo(
+        f"{acts.frames.shape[0]} frames ({acts.distinct_frames} distinct) x {acts.n_muscles} muscles from "
+        f"{len(acts.episode_lengths)} episodes ({acts.distinct_episodes} distinct, {acts.recording}) "
+        f"of {acts.env_id}"
+    )
     _vaf_table(curve, chosen, vaf, rows)
     path = basis.save(output)
     _echo(
@@ -163,15 +185,16 @@ def inspect(
 ) -> None:
     """Print a file's header and, for a basis, its VAF curve."""
     import json
+    import zipfile
 
     from sar._npz import HEADER_KEY, ArtefactError
     from sar.activations import ActivationSet
     from sar.synergies import SynergyBasis
 
-    try:
+    try:  # only the user's file is read here: whatever goes wrong is about it
         with np.load(path, allow_pickle=False) as data:
             kind = json.loads(str(data[HEADER_KEY])).get("kind") if HEADER_KEY in data.files else None
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise ArtefactError(f"{path}: not a readable sar file ({exc})") from exc
     if kind == "activations":
         acts = ActivationSet.load(path)
@@ -271,7 +294,7 @@ def train(
         ]
         if given:
             flag = "ENV_ID" if given[0] == "env_id" else "--" + given[0].replace("_", "-")
-            raise ValueError(
+            raise SarError(
                 f"{flag} cannot change a run given by --config: its config.yaml decides; edit a copy of it "
                 "or start a new run with ENV_ID and --out"
             )
@@ -279,7 +302,7 @@ def train(
         out = out or config.parent
     else:
         if env_id is None or out is None:
-            raise ValueError("give ENV_ID and --out, or --config path/to/config.yaml")
+            raise SarError("give ENV_ID and --out, or --config path/to/config.yaml")
         cfg = TrainConfig(
             env_id=_env_id(env_id),
             steps=steps,
@@ -340,6 +363,13 @@ def play(
     keep_percentile: Annotated[
         float | None, typer.Option(min=0, max=100, help="keep episodes with return >= this percentile")
     ] = 80.0,
+    deterministic: Annotated[
+        bool,
+        typer.Option(
+            "--deterministic/--stochastic",
+            help="record the play policy's mean actions instead of its sampled ones (default: sampled)",
+        ),
+    ] = False,
     seed: Annotated[int, typer.Option()] = 0,
     n_envs: Annotated[int, typer.Option(min=1)] = 1,
     updates_per_step: Annotated[float, typer.Option(help="gradient updates per sample")] = 1.0,
@@ -380,14 +410,17 @@ def play(
         episodes=episodes,
         keep_percentile=keep_percentile,
         seed=seed,
+        deterministic=deterministic,
         progress=sys.stderr.isatty(),
     )
     import json
 
     fit_info = json.loads((path.parent / "fit.json").read_text())
     _echo(
-        f"play run {out}: {steps} samples on {cfg.env_id}; {fit_info['frames']} frames from "
-        f"{fit_info['episodes_kept']} episodes -> {n} synergies, VAF {fit_info['vaf']:.3f}"
+        f"play run {out}: {steps} samples on {cfg.env_id}; {fit_info['frames']} frames "
+        f"({fit_info['distinct_frames']} distinct) from {fit_info['episodes_kept']} "
+        f"{fit_info['recording']} episodes ({fit_info['distinct_episodes']} distinct) -> {n} synergies, "
+        f"VAF {fit_info['vaf']:.3f}"
     )
     _echo(f"saved {path}")
 
@@ -447,7 +480,7 @@ def run(
     from sar.experiments.ablations import ABLATIONS, plan_ablation
     from sar.experiments.phases import TrainPhase
     from sar.experiments.runner import execute
-    from sar.experiments.summary import (
+    from sar.report.summary import (
         format_table,
         headline_metric,
         record_experiment,
@@ -462,10 +495,10 @@ def run(
     try:
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
     except ValueError:
-        raise ValueError(f"--seeds must be comma-separated integers, e.g. 0,1,2; got {seeds!r}") from None
+        raise SarError(f"--seeds must be comma-separated integers, e.g. 0,1,2; got {seeds!r}") from None
     if ablation:
         if methods not in ("sar", "sar,e2e,curr"):
-            raise ValueError(f"{experiment} is an ablation of SAR-RL; it takes no --methods")
+            raise SarError(f"{experiment} is an ablation of SAR-RL; it takes no --methods")
         phases = plan_ablation(ablation, preset, seed_list, out)
     else:
         phases = plan(recipe, preset, methods, seed_list, out)
@@ -532,11 +565,11 @@ def sweep(
     from sar.sweep import Sweep, load, run_sweep
 
     if backend not in ("local", "ray"):
-        raise ValueError(f"--backend {backend!r}: choose local or ray")
+        raise SarError(f"--backend {backend!r}: choose local or ray")
     if backend == "local" and address is not None:
-        raise ValueError("--address goes with --backend ray")
+        raise SarError("--address goes with --backend ray")
     if backend == "ray" and jobs is not None:
-        raise ValueError(
+        raise SarError(
             "--jobs is for --backend local; on Ray, resources in the spec decide what runs at once"
         )
     spec_ = load(spec, preset=preset, seeds=seeds, methods=methods, grid=grid or [], out=out, name=name)
@@ -624,14 +657,14 @@ def gait(
     from sar.runs import Run
 
     if out.suffix not in (".png", ".pdf", ".svg"):
-        raise ValueError(f"{out}: name the figure .png, .pdf or .svg")
+        raise SarError(f"{out}: name the figure .png, .pdf or .svg")
     results, dt = {}, 0.0
     for path in runs:
         run = Run.open(path)
         where = "/".join(path.resolve().parts[-2:])
         label = f"{LABELS.get(run.config.method.value, run.config.method.value)} ({where})"
         if label in results:
-            raise ValueError(f"{path}: given twice (or two runs named {where}); give each run once")
+            raise SarError(f"{path}: given twice (or two runs named {where}); give each run once")
         policy = run.policy("checkpoint" if checkpoint else "final")
         env = run.make_env()
         try:
@@ -685,7 +718,7 @@ def objects(
     from sar.realobjs.meshes import mesh_path
 
     if picture is not None and picture.suffix != ".png":
-        raise ValueError(f"{picture}: name the picture .png")
+        raise SarError(f"{picture}: name the picture .png")
     _echo(f"{SET_ENV_ID}: one of these per episode (paper: 8 ContactDB objects; docs/realobjs.md)")
     _echo(f"{'object':<11}{'env id':<30}{'extent':>8}  mesh")
     for obj in REAL_OBJECTS:
@@ -709,7 +742,7 @@ def _check_sar_env(recipe: Any, phase: Any) -> None:
     finally:
         env.close()
     if recipe.n_synergies > muscles:
-        raise ValueError(f"{recipe.name}: {recipe.n_synergies} synergies for {muscles} muscles")
+        raise SarError(f"{recipe.name}: {recipe.n_synergies} synergies for {muscles} muscles")
 
 
 def _command() -> str:
@@ -723,8 +756,56 @@ def _one_line(exc: BaseException) -> str:
     return text[0] if text else type(exc).__name__
 
 
+_SAR_SOURCE = os.path.realpath(os.path.dirname(__file__))
+
+
+def _raised_by_sar(exc: BaseException) -> bool:
+    """True when ``exc`` was raised by a ``raise`` statement in sar's own source: its innermost frame is in
+    the ``sar`` package and points at a ``raise``. An exception from a library (numpy, torch, ...), from a
+    builtin that sar code called (``int("x")``, a call with the wrong arguments), or from a message that
+    failed to format is not: it is a bug to report, whatever its type."""
+    import linecache
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames:
+        return False
+    last = frames[-1]
+    path = os.path.realpath(last.filename)
+    if os.path.commonpath([path, _SAR_SOURCE]) != _SAR_SOURCE:
+        return False
+    source = linecache.getline(last.filename, last.lineno or 0)
+    if not source.strip():
+        return True  # no source to read (a build without .py files): the frame alone decides
+    colno = getattr(last, "colno", None)  # where the raising instruction starts (Python >= 3.11)
+    start = source.encode()[colno:] if colno is not None else source.encode().lstrip()
+    return start.startswith(b"raise")
+
+
+def user_error(exc: BaseException) -> str | None:
+    """The one line ``sar`` prints for a user error, or None for a bug (which keeps its traceback).
+
+    A user error is a :class:`sar.errors.SarError` (raised anywhere, also through a library's callback);
+    an ``OSError`` on a path (``exc.filename`` set: a missing file, a folder without write permission), told
+    as the path and the OS's reason; or a ``ValueError`` / ``TypeError`` raised by sar's own code
+    (:func:`_raised_by_sar`), for the modules that have not moved to SarError yet. Anything else, and any
+    of these raised inside a third-party library, is a bug.
+    """
+    if isinstance(exc, SarError):
+        return _one_line(exc)
+    if isinstance(exc, OSError) and exc.filename is not None:
+        paths = f"{exc.filename} -> {exc.filename2}" if exc.filename2 is not None else f"{exc.filename}"
+        return f"{paths}: {exc.strerror or _one_line(exc)}"
+    if isinstance(exc, ValueError | TypeError) and _raised_by_sar(exc):
+        return _one_line(exc)
+    return None
+
+
 def main() -> None:
-    """Console entry point: user errors become one line on stderr and exit code 2."""
+    """Console entry point: a user error becomes one line on stderr and exit code 2 (:func:`user_error`
+    says which are: a SarError, an OSError on a path, or a ValueError / TypeError that sar's own code
+    raised); any other exception, including a ValueError from inside numpy or torch, keeps its traceback,
+    being a bug to report. Ctrl-C and a stopped run exit 130; a bad option or argument exits 2 (click)."""
     from sar.train import RunInterrupted
 
     try:
@@ -732,12 +813,15 @@ def main() -> None:
     except RunInterrupted as exc:
         typer.echo(f"sar: interrupted: {exc}", err=True)
         raise SystemExit(130) from None
-    except (ValueError, TypeError, OSError) as exc:
-        typer.echo(f"sar: error: {_one_line(exc)}", err=True)
-        raise SystemExit(2) from None
     except KeyboardInterrupt:
         typer.echo("sar: interrupted", err=True)
         raise SystemExit(130) from None
+    except Exception as exc:
+        line = user_error(exc)
+        if line is None:
+            raise
+        typer.echo(f"sar: error: {line}", err=True)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@ from typing import Any
 
 import gymnasium as gym
 
+from sar.errors import SarError
+
 # Messages MuJoCo's C library prints that say nothing to a sar user: MyoSuite 3.0 compiles every model
 # from specs with an empty prefix.
 _QUIET_MUJOCO = ("Attaching a spec with an empty prefix",)
@@ -57,7 +59,7 @@ def make_env(name: str, **kwargs: Any) -> gym.Env:
         try:
             return robots.adapt(gym.make(name, **kwargs))
         except gym.error.Error as exc:
-            raise ValueError(f"cannot make env {name!r}: {exc}") from exc
+            raise SarError(f"cannot make env {name!r}: {exc}") from exc
 
 
 def check_env_id(name: str) -> str:
@@ -75,7 +77,7 @@ def check_env_id(name: str) -> str:
     from sar.tasks import TASKS
 
     hint = f"did you mean {', '.join(close)}?" if close else f"paper tasks: {', '.join(TASKS)}"
-    raise ValueError(f"unknown env id {name!r}; {hint}")
+    raise SarError(f"unknown env id {name!r}; {hint}")
 
 
 @contextmanager

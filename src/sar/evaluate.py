@@ -2,14 +2,19 @@
 
 Paper, Sec. "Testing phases": reorientation is scored by success (the reference counts ``info['solved']``
 at any step; the paper's text defines success by the final rotational error, so both are reported),
-locomotion by distance walked. Unstable-simulation episodes are counted, and kept out of the success and
-distance averages by the stated rule :attr:`EvalResult.stable`.
+locomotion by distance walked.
+
+Unstable-simulation episodes (MuJoCo reset the state mid-episode) are reported both ways: counted as
+failures that walked 0 m (``success_any``, ``success_final``, ``mean_distance``: the rule of the summary
+tables and the claims, so a policy that breaks the simulation is not rewarded for it), and left out
+(``*_stable``: the rule of earlier versions, :attr:`EvalResult.stable`). ``distinct_episodes`` counts
+episodes that differ in what was measured: on an env whose resets are all the same (myoLegWalk-v0 starts
+from one pose) a deterministic policy repeats one episode, and N episodes measure it once.
 """
 
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +24,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from sar.envs import env_id, opened
+from sar.errors import SarError
+from sar.files import write_json_atomically
 from sar.policies import PolicyLike, resolve_policy
 from sar.rollout import run_episode
 from sar.tasks import Metric, task_for_env
@@ -45,14 +52,22 @@ class EvalResult:
     seed: int
     deterministic: bool
     episodes: tuple[EpisodeRecord, ...]
+    scored: dict[str, Any] | None = None
+    """What was evaluated (:func:`sar.rundir.policy_fingerprint`: step, hashes of weights and basis), for
+    results of a run's saved policy; None otherwise and in files written before it was recorded."""
 
     @property
     def stable(self) -> list[EpisodeRecord]:
-        """Episodes without a MuJoCo instability reset: the denominator of every rate below."""
+        """Episodes without a MuJoCo instability reset: the denominator of the ``*_stable`` rates."""
         return [e for e in self.episodes if not e.unstable]
 
-    def _mean(self, key: str) -> float:
-        values = [float(getattr(e, key)) for e in self.stable]
+    def _mean(self, key: str, *, stable_only: bool = False) -> float:
+        """Mean over all episodes, an unstable one counting as a failure that walked 0 m whatever it did
+        before the instability (its return and length are what it gathered until then), or over the stable
+        episodes only."""
+        chosen = self.stable if stable_only else self.episodes
+        zeroed = key in ("solved_any", "solved_final", "distance")
+        values = [0.0 if zeroed and e.unstable else float(getattr(e, key)) for e in chosen]
         return float(np.mean(values)) if values else float("nan")
 
     @property
@@ -76,8 +91,26 @@ class EvalResult:
         return self._mean("length")
 
     @property
+    def success_any_stable(self) -> float:
+        return self._mean("solved_any", stable_only=True)
+
+    @property
+    def success_final_stable(self) -> float:
+        return self._mean("solved_final", stable_only=True)
+
+    @property
+    def mean_distance_stable(self) -> float:
+        return self._mean("distance", stable_only=True)
+
+    @property
     def unstable_episodes(self) -> int:
         return sum(e.unstable for e in self.episodes)
+
+    @property
+    def distinct_episodes(self) -> int:
+        """Episodes that differ in return, length, success or distance (to 1e-9)."""
+        return len({(round(e.episode_return, 9), e.length, e.solved_any, e.solved_final, round(e.distance, 9),
+                     e.unstable) for e in self.episodes})
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers, namespaced for logs (``eval/...``)."""
@@ -89,6 +122,10 @@ class EvalResult:
             "eval/length": self.mean_length,
             "eval/episodes": len(self.episodes),
             "eval/unstable_episodes": self.unstable_episodes,
+            "eval/distinct_episodes": self.distinct_episodes,
+            "eval/success_any_stable": self.success_any_stable,
+            "eval/success_final_stable": self.success_final_stable,
+            "eval/distance_m_stable": self.mean_distance_stable,
         }
 
     def headline(self) -> float:
@@ -100,7 +137,7 @@ class EvalResult:
         return self.mean_distance if self.metric == Metric.DISTANCE else self.mean_return
 
     def to_json(self) -> dict[str, Any]:
-        return {
+        data = {
             "env_id": self.env_id,
             "metric": self.metric,
             "seed": self.seed,
@@ -108,15 +145,15 @@ class EvalResult:
             "summary": self.summary(),
             "episodes": [asdict(e) for e in self.episodes],
         }
+        if self.scored is not None:
+            data["scored"] = self.scored
+        return data
 
     def save(self, path: str | Path) -> Path:
         """Write the JSON atomically (a kill leaves no truncated file that looks finished)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_json(), indent=1))
-        os.replace(tmp, path)
-        return path
+        return write_json_atomically(path, self.to_json(), indent=1)
 
     @classmethod
     def load(cls, path: str | Path) -> EvalResult:
@@ -127,6 +164,7 @@ class EvalResult:
             seed=int(data["seed"]),
             deterministic=bool(data["deterministic"]),
             episodes=tuple(EpisodeRecord(**e) for e in data["episodes"]),
+            scored=data.get("scored"),
         )
 
 
@@ -166,7 +204,7 @@ def evaluate(
         deterministic: passed to a model's ``predict``.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer; got {episodes!r}")
+        raise SarError(f"episodes must be a positive integer; got {episodes!r}")
     with opened(env) as env:
         name = env_id(env)
         task = task_for_env(name)

@@ -26,6 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sar.errors import SarError
 from sar.policies import Policy
 from sar.rollout import run_episode
 
@@ -56,7 +57,7 @@ def gait_model(env_id: str) -> GaitModel:
     family = env_id.split("-")[0]
     if family not in GAIT_MODELS:
         known = ", ".join(f"{name}-v*" for name in GAIT_MODELS)
-        raise ValueError(f"gait analysis knows {known}; {env_id} is not one of them")
+        raise SarError(f"gait analysis knows {known}; {env_id} is not one of them")
     return GAIT_MODELS[family]
 
 
@@ -177,7 +178,7 @@ def _ids(model: Any, spec: GaitModel) -> dict[str, Any]:
     def lookup(kind: Any, name: str, what: str) -> int:
         index = mujoco.mj_name2id(model, kind, name)
         if index < 0:
-            raise ValueError(f"the model has no {what} named {name!r} (gait names: {spec})")
+            raise SarError(f"the model has no {what} named {name!r} (gait names: {spec})")
         return int(index)
 
     geom, body, joint = mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
@@ -202,7 +203,7 @@ def analyse_gait(
 ) -> list[GaitEpisode]:
     """Roll out ``act`` on ``env`` (wrapped as the policy expects) for ``episodes`` and measure each gait."""
     if episodes < 1:
-        raise ValueError(f"episodes must be at least 1; got {episodes}")
+        raise SarError(f"episodes must be at least 1; got {episodes}")
     base = env.unwrapped
     spec = spec or gait_model(base.spec.id if base.spec else type(base).__name__)
     ids = _ids(base.model, spec)
@@ -221,7 +222,7 @@ def analyse_gait(
         outcome = run_episode(env, act, seed=seed if episode == 0 else None, on_step=on_step)
         if outcome.length < 2:
             why = "a MuJoCo instability" if outcome.unstable else "the env ended it"
-            raise ValueError(f"episode {episode} lasted {outcome.length} steps ({why}): no gait to measure")
+            raise SarError(f"episode {episode} lasted {outcome.length} steps ({why}): no gait to measure")
         n = outcome.length
         out.append(
             _summarise(
@@ -282,7 +283,7 @@ def plot_gait(
 
     out = Path(out)
     if out.suffix not in (".png", ".pdf", ".svg"):
-        raise ValueError(f"{out}: name the figure .png, .pdf or .svg")
+        raise SarError(f"{out}: name the figure .png, .pdf or .svg")
     labels: Sequence[str] = list(results)
     fig, axes = plt.subplots(len(labels), 1, figsize=(9, 1.6 * len(labels) + 0.6), squeeze=False)
     for ax, label, row in zip(axes[:, 0], labels, gait_table(results), strict=True):

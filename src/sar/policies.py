@@ -9,6 +9,8 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
+from sar.errors import SarError
+
 Policy = Callable[[np.ndarray], np.ndarray]
 PolicyLike = Policy | Literal["random"] | str | Path | Any
 ALGORITHMS = ("sac", "tqc", "td3", "ppo")
@@ -44,10 +46,10 @@ def load_model(path: str | Path, algo: str = "sac") -> Any:
     """
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"{path}: no such policy file (give 'random' or a saved model .zip)")
+        raise SarError(f"{path}: no such policy file (give 'random' or a saved model .zip)")
     algo = algo.lower()
     if algo not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {algo!r}; choose one of {', '.join(ALGORITHMS)}")
+        raise SarError(f"unknown algorithm {algo!r}; choose one of {', '.join(ALGORITHMS)}")
     try:
         if algo == "tqc":
             from sb3_contrib import TQC as cls
@@ -56,13 +58,11 @@ def load_model(path: str | Path, algo: str = "sac") -> Any:
 
             cls = getattr(sb3, algo.upper())
     except ImportError as exc:
-        raise ValueError(f"loading {algo} models needs {exc.name}; pip install stable-baselines3") from exc
+        raise SarError(f"loading {algo} models needs {exc.name}; pip install stable-baselines3") from exc
     try:
         return cls.load(path, device="cpu")
     except Exception as exc:  # SB3 raises many kinds on a foreign or corrupt zip
-        raise ValueError(
-            f"{path}: not a loadable {algo.upper()} model ({type(exc).__name__}: {exc})"
-        ) from exc
+        raise SarError(f"{path}: not a loadable {algo.upper()} model ({type(exc).__name__}: {exc})") from exc
 
 
 def resolve_policy(

@@ -8,7 +8,7 @@ unchanged; nothing is retrained or refitted).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -16,10 +16,12 @@ import gymnasium as gym
 
 from sar.agents import Agent
 from sar.envs import make_env
+from sar.errors import SarError
 from sar.evaluate import EvalResult, evaluate
 from sar.policies import Policy
+from sar.runconfig import Method, TrainConfig
+from sar.rundir import KEPT_BASIS, checkpoint_step, policy_fingerprint, scored_matches, tensorboard_writer
 from sar.synergies import SynergyBasis
-from sar.train import Method, TrainConfig, checkpoint_step, tensorboard_writer
 from sar.wrappers import SynergyActionWrapper
 
 
@@ -33,7 +35,7 @@ class Run:
     def open(cls, path: str | Path) -> Run:
         path = Path(path)
         if not (path / "config.yaml").is_file():
-            raise ValueError(f"{path}: not a run directory (no config.yaml); give the --out of `sar train`")
+            raise SarError(f"{path}: not a run directory (no config.yaml); give the --out of `sar train`")
         return cls(path)
 
     @property
@@ -54,11 +56,11 @@ class Run:
     def agent(self, which: str = "final") -> Agent:
         """The saved agent: ``final`` (a finished run) or ``checkpoint`` (the latest checkpoint)."""
         if which not in ("final", "checkpoint"):
-            raise ValueError(f"which must be 'final' or 'checkpoint'; got {which!r}")
+            raise SarError(f"which must be 'final' or 'checkpoint'; got {which!r}")
         directory = self.path / which
         if not (directory / "model.zip").is_file():
             hint = "the run has not finished; use --checkpoint" if which == "final" else "no checkpoint yet"
-            raise ValueError(f"{self.path}: no {which}/model.zip ({hint})")
+            raise SarError(f"{self.path}: no {which}/model.zip ({hint})")
         return Agent.load(directory, self.config.agent, None)
 
     def policy(self, which: str = "final", deterministic: bool = True) -> Policy:
@@ -69,17 +71,37 @@ class Run:
         ``phi`` replaces the trained blend weight (the paper's post hoc modulation of SAR's weight)."""
         config = self.config
         if phi is not None and config.method is not Method.SAR:
-            raise ValueError(f"phi applies to SAR-RL runs only; {self.path} is a {config.method.value} run")
+            raise SarError(f"phi applies to SAR-RL runs only; {self.path} is a {config.method.value} run")
         env = make_env(env_id or config.env_id)
         if config.method is Method.SAR:
-            kept = self.path / "synergies.npz"  # the copy the run trained with, if it has one
-            basis = SynergyBasis.load(kept if kept.is_file() else config.synergies)  # type: ignore[arg-type]
+            basis = self.basis()
             weight = config.phi if phi is None else phi
             # the action layout is the trained one: N + O entries if it was trained with phi < 1
             env = SynergyActionWrapper(
                 env, basis, weight, decoding=config.decoding, task_specific=config.phi < 1.0
             )
         return env
+
+    def basis(self) -> SynergyBasis:
+        """A SAR-RL run's basis: the copy it made at its start and trained on (runs made before copies were
+        kept read ``config.synergies``)."""
+        kept = self.path / KEPT_BASIS
+        return SynergyBasis.load(kept if kept.is_file() else self.config.synergies)  # type: ignore[arg-type]
+
+    def fingerprint(self, which: str = "final") -> dict[str, Any]:
+        """What identifies the saved policy ``which`` (:func:`sar.rundir.policy_fingerprint`)."""
+        return policy_fingerprint(self.path, which)
+
+    def scored_now(self, result_path: Path, which: str = "final") -> bool:
+        """Whether the result in ``result_path`` scored the policy now saved as ``which`` (a retrained run,
+        or one whose result predates the record, needs evaluating again)."""
+        if not Path(result_path).is_file():
+            return False
+        try:
+            scored = EvalResult.load(result_path).scored
+        except (ValueError, KeyError, TypeError):
+            return False
+        return scored_matches(scored, self.path, which)
 
     def eval_path(self, env_id: str, which: str = "final") -> Path:
         """``eval/<env>.json`` for the final policy, ``eval/<env>.checkpoint.json`` for the checkpoint."""
@@ -106,12 +128,14 @@ def evaluate_run(
     """
     run = run if isinstance(run, Run) else Run.open(run)
     env_id = env_id or run.config.env_id
+    scored = run.fingerprint(which)
     policy = run.policy(which, deterministic)
     env = run.make_env(env_id, phi=phi)
     try:
         result = evaluate(policy, env, episodes, seed, deterministic, progress=progress)
     finally:
         env.close()
+    result = replace(result, scored={**scored, **({} if phi is None else {"phi": phi})})
     result.save(output or run.eval_path(env_id, which))
     if phi is None:  # a post hoc phi is not the run's own score
         _log_scalars(run.path, env_id, result.summary(), run.steps_done)

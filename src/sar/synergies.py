@@ -33,6 +33,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.preprocessing import MinMaxScaler
 
 from sar._npz import read_npz, write_npz
+from sar.errors import SarError
 
 FORMAT_VERSION = 1
 FILE_KIND = "synergy-basis"
@@ -80,23 +81,23 @@ def as_enum(enum: type[StrEnum], value: Any, name: str) -> Any:
         return enum(value)
     except ValueError:
         choices = ", ".join(member.value for member in enum)
-        raise ValueError(f"{name} must be one of {choices}; got {value!r}") from None
+        raise SarError(f"{name} must be one of {choices}; got {value!r}") from None
 
 
 def check_activations(activations: Any, *, name: str = "activations") -> np.ndarray:
-    """Return ``activations`` as a float64 (frames x muscles) array, or raise a clear ``ValueError``."""
+    """Return ``activations`` as a float64 (frames x muscles) array, or raise a clear ``SarError``."""
     array = np.asarray(activations, dtype=np.float64)
     if array.ndim != 2:
-        raise ValueError(
+        raise SarError(
             f"{name} must be a 2-D array (frames x muscles); got shape {array.shape}"
             + ("; reshape a single frame with x[None, :]" if array.ndim == 1 else "")
         )
     if array.shape[0] < 2 or array.shape[1] < 1:
-        raise ValueError(f"{name} needs at least 2 frames and 1 muscle; got shape {array.shape}")
+        raise SarError(f"{name} needs at least 2 frames and 1 muscle; got shape {array.shape}")
     bad = ~np.isfinite(array)
     if bad.any():
         rows = np.unique(np.nonzero(bad)[0])
-        raise ValueError(
+        raise SarError(
             f"{name} contain {int(bad.sum())} NaN or inf values in {rows.size} frames "
             f"(first at frame {int(rows[0])}); drop those frames before fitting"
         )
@@ -137,10 +138,10 @@ def _cumulative_vaf(pca: PCA) -> np.ndarray:
 def n_for_vaf(vaf: np.ndarray, threshold: float = 0.8) -> int:
     """Smallest number of components whose VAF reaches ``threshold`` (paper: 0.8 gave N = 20)."""
     if not 0.0 < threshold <= 1.0:
-        raise ValueError(f"VAF threshold must lie in (0, 1]; got {threshold}")
+        raise SarError(f"VAF threshold must lie in (0, 1]; got {threshold}")
     reached = np.nonzero(np.asarray(vaf) >= threshold - 1e-12)[0]
     if reached.size == 0:
-        raise ValueError(f"no number of components reaches VAF {threshold} (max {float(np.max(vaf)):.4f})")
+        raise SarError(f"no number of components reaches VAF {threshold} (max {float(np.max(vaf)):.4f})")
     return int(reached[0]) + 1
 
 
@@ -180,9 +181,9 @@ class SynergyBasis:
         }
         for key, shape in shapes.items():
             if getattr(self, key).shape != shape:
-                raise ValueError(f"{key} has shape {getattr(self, key).shape}, expected {shape}")
+                raise SarError(f"{key} has shape {getattr(self, key).shape}, expected {shape}")
         if self.space is Space.ACTION and self.decoding is Decoding.INVERSE:
-            raise ValueError("an action-space basis decodes to actions already; use decoding='direct'")
+            raise SarError("an action-space basis decodes to actions already; use decoding='direct'")
         half = (self.source_max - self.source_min) / 2.0
         mid = (self.source_max + self.source_min) / 2.0
         to_full = self.ica_mixing.T @ self.pca_components  # sources -> full space (N x M)
@@ -230,16 +231,16 @@ class SynergyBasis:
             "decoding",
         )
         if whiten not in ("unit-variance", "arbitrary-variance"):
-            raise ValueError(f"whiten must be 'unit-variance' or 'arbitrary-variance'; got {whiten!r}")
+            raise SarError(f"whiten must be 'unit-variance' or 'arbitrary-variance'; got {whiten!r}")
         data = check_activations(activations)
         frames, muscles = data.shape
         if isinstance(n_synergies, bool) or not isinstance(n_synergies, int | np.integer) or n_synergies < 1:
-            raise ValueError(f"n_synergies must be a positive integer; got {n_synergies!r}")
+            raise SarError(f"n_synergies must be a positive integer; got {n_synergies!r}")
         n = int(n_synergies)
         if n > muscles:
-            raise ValueError(f"n_synergies={n} is larger than the number of muscles ({muscles})")
+            raise SarError(f"n_synergies={n} is larger than the number of muscles ({muscles})")
         if frames <= n:
-            raise ValueError(f"{frames} frames are too few for {n} synergies; record more than {n} frames")
+            raise SarError(f"{frames} frames are too few for {n} synergies; record more than {n} frames")
 
         pca = PCA(svd_solver="full", random_state=seed).fit(data)
         vaf = _cumulative_vaf(pca)
@@ -247,7 +248,7 @@ class SynergyBasis:
         rank_tol = max(float(pca.explained_variance_[0]), 1e-300) * 1e-12
         if variances[-1] <= rank_tol:
             rank = int(np.sum(pca.explained_variance_ > rank_tol))
-            raise ValueError(f"the data have rank {rank}, fewer than n_synergies={n}; choose n <= {rank}")
+            raise SarError(f"the data have rank {rank}, fewer than n_synergies={n}; choose n <= {rank}")
         components = pca.components_[:n]
         scores = (data - pca.mean_) @ components.T
 
@@ -314,7 +315,7 @@ class SynergyBasis:
         data = check_activations(activations)
         muscles = data.shape[1]
         if isinstance(n_synergies, bool) or not 1 <= int(n_synergies) <= muscles:
-            raise ValueError(f"n_synergies must be an integer in 1..{muscles}; got {n_synergies!r}")
+            raise SarError(f"n_synergies must be an integer in 1..{muscles}; got {n_synergies!r}")
         n = int(n_synergies)
         rng = np.random.default_rng(seed)
         q, _ = np.linalg.qr(rng.standard_normal((muscles, n)))
@@ -369,7 +370,7 @@ class SynergyBasis:
         """SAR(z): synergy coordinates (..., N), nominally in [-1, 1], to the full space (..., M)."""
         z = np.asarray(z, dtype=np.float64)
         if z.ndim == 0 or z.shape[-1] != self.n_synergies:
-            raise ValueError(f"z must have last dimension {self.n_synergies} (N); got shape {z.shape}")
+            raise SarError(f"z must have last dimension {self.n_synergies} (N); got shape {z.shape}")
         return z @ self._decode_matrix + self._decode_offset  # type: ignore[attr-defined]
 
     def encode(self, x: Any) -> np.ndarray:
@@ -379,7 +380,7 @@ class SynergyBasis:
         """
         x = np.asarray(x, dtype=np.float64)
         if x.ndim == 0 or x.shape[-1] != self.n_muscles:
-            raise ValueError(f"x must have last dimension {self.n_muscles} (M); got shape {x.shape}")
+            raise SarError(f"x must have last dimension {self.n_muscles} (M); got shape {x.shape}")
         scores = (x - self.pca_mean) @ self.pca_components.T
         sources = (scores - self.ica_mean) @ self.ica_unmixing.T
         return 2.0 * (sources - self.source_min) / (self.source_max - self.source_min) - 1.0
@@ -388,7 +389,7 @@ class SynergyBasis:
         """VAF of ``decode(encode(x))`` on (frames x muscles) data: 1 - SSE / total centred variance."""
         data = check_activations(activations)
         if data.shape[1] != self.n_muscles:
-            raise ValueError(f"data have {data.shape[1]} muscles, the basis {self.n_muscles}")
+            raise SarError(f"data have {data.shape[1]} muscles, the basis {self.n_muscles}")
         residual = data - self.decode(self.encode(data))
         total = np.sum((data - data.mean(axis=0)) ** 2)
         return float(1.0 - np.sum(residual**2) / total) if total > 0 else 1.0
@@ -398,7 +399,7 @@ class SynergyBasis:
         at their mean (source value 0), as if the policy never used them."""
         idx = np.asarray(list(indices), dtype=np.int64)
         if idx.size == 0 or idx.min() < 0 or idx.max() >= self.n_synergies or np.unique(idx).size != idx.size:
-            raise ValueError(
+            raise SarError(
                 f"indices must be distinct integers in [0, {self.n_synergies}); got {idx.tolist()}"
             )
         parent = self.info.get("synergy_indices", list(range(self.n_synergies)))
@@ -449,7 +450,7 @@ class SynergyBasis:
                 info={key: value for key, value in header.items() if key not in reserved},
             )
         except ValueError as exc:
-            raise ValueError(f"{path}: inconsistent synergy file ({exc})") from exc
+            raise SarError(f"{path}: inconsistent synergy file ({exc})") from exc
 
     def equals(self, other: SynergyBasis) -> bool:
         """True when every array is bit-identical and the conventions agree."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
+from sar.errors import SarError
 from sar.realobjs.catalog import REAL_OBJECTS
 from sar.robots import dense
 
@@ -121,7 +122,7 @@ def get_task(name: str) -> TaskSpec:
     """
     spec = TASKS.get(name) or _BY_ENV_ID.get(name)
     if spec is None:
-        raise ValueError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
+        raise SarError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
     return spec
 
 

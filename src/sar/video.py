@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from sar.errors import SarError
+
 TARGET_FPS = 30
 FORMATS = {".mp4": ("libx264", "yuv420p"), ".webm": ("libvpx-vp9", "yuv420p")}
 
@@ -29,7 +31,7 @@ def choose_gl() -> str:
     """Set ``MUJOCO_GL`` for offscreen rendering (kept if already set); returns it. MuJoCo reads it once, at
     import, so this must run before anything imports ``mujoco`` (``import sar`` does not)."""
     if "mujoco" in sys.modules and "MUJOCO_GL" not in os.environ:
-        raise OSError(
+        raise SarError(
             "MuJoCo was imported before sar.video.choose_gl() could pick an offscreen backend; "
             "set MUJOCO_GL=osmesa (CPU) or MUJOCO_GL=egl (GPU) in the environment before starting Python"
         )
@@ -43,7 +45,7 @@ def choose_gl() -> str:
 
 def _check_output(path: Path) -> tuple[str, str]:
     if path.suffix not in FORMATS:
-        raise ValueError(f"{path}: unknown video format; name it .mp4 or .webm")
+        raise SarError(f"{path}: unknown video format; name it .mp4 or .webm")
     return FORMATS[path.suffix]
 
 
@@ -66,7 +68,7 @@ class Camera:
         try:
             self.renderer = mujoco.Renderer(self.model, height, width)
         except Exception as exc:  # the GL backend's own errors (no libOSMesa, no EGL device) vary by type
-            raise OSError(
+            raise SarError(
                 f"MuJoCo cannot render offscreen with MUJOCO_GL={os.environ.get('MUJOCO_GL')} ({exc}); "
                 "install Debian's libosmesa6 (apt-get install libosmesa6) or set MUJOCO_GL=egl on a GPU"
             ) from exc
@@ -138,7 +140,7 @@ def record_video(
     out = Path(out)
     _check_output(out)
     if episodes < 1:
-        raise ValueError("--episodes must be at least 1")
+        raise SarError("--episodes must be at least 1")
     run = run if isinstance(run, Run) else Run.open(run)
     policy = run.policy(which)
     env = run.make_env(env_id)
@@ -192,7 +194,7 @@ def synergy_poses(
 
     basis = SynergyBasis.load(basis_path)
     if not 1 <= synergies <= basis.n_synergies:
-        raise ValueError(f"--synergies must lie in 1..{basis.n_synergies} (the basis' N); got {synergies}")
+        raise SarError(f"--synergies must lie in 1..{basis.n_synergies} (the basis' N); got {synergies}")
     env = SynergyActionWrapper(make_env(env_id), basis, 1.0)
     camera = Camera(env, width, height, follow=("lunate_r", "pelvis"))  # the wrist: the object may fall
     rows = []

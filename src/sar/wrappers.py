@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from sar.actuation import ActionTransform, probe_transform
+from sar.errors import SarError
 from sar.synergies import Decoding, Space, SynergyBasis, as_enum
 
 
@@ -21,9 +22,9 @@ def check_phi(phi: Any) -> float:
     try:
         value = float(phi)
     except (TypeError, ValueError):
-        raise ValueError(f"phi must be a number in [0, 1]; got {phi!r}") from None
+        raise SarError(f"phi must be a number in [0, 1]; got {phi!r}") from None
     if not 0.0 <= value <= 1.0:  # also rejects NaN
-        raise ValueError(f"phi must lie in [0, 1]; got {phi!r}")
+        raise SarError(f"phi must lie in [0, 1]; got {phi!r}")
     return value
 
 
@@ -77,24 +78,24 @@ class SynergyActionWrapper(gym.ActionWrapper):
         super().__init__(env)
         space = env.action_space
         if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
-            raise TypeError(f"SynergyActionWrapper needs a 1-D Box action space; got {space}")
+            raise SarError(f"SynergyActionWrapper needs a 1-D Box action space; got {space}")
         if not np.all(np.isfinite(space.low) & np.isfinite(space.high)):
-            raise ValueError("SynergyActionWrapper needs finite action bounds to blend and clip")
+            raise SarError("SynergyActionWrapper needs finite action bounds to blend and clip")
         if not isinstance(basis, SynergyBasis):
             raise TypeError(f"basis must be a SynergyBasis; got {type(basis).__name__}")
         if basis.n_muscles != space.shape[0]:
-            raise ValueError(
+            raise SarError(
                 f"the basis has {basis.n_muscles} muscles but the env's action has {space.shape[0]} "
                 "dimensions; fit the basis on activations of this env family"
             )
         self.basis = basis
         self.decoding: Decoding = as_enum(Decoding, decoding or basis.decoding, "decoding")
         if basis.space is Space.ACTION and self.decoding is Decoding.INVERSE:
-            raise ValueError("an action-space basis decodes to actions already; use decoding='direct'")
+            raise SarError("an action-space basis decodes to actions already; use decoding='direct'")
         self._phi = check_phi(phi)
         self.task_specific = bool(self._phi < 1.0 if task_specific is None else task_specific)
         if self._phi < 1.0 and not self.task_specific:
-            raise ValueError(f"phi={self._phi} < 1 needs the task-specific entries; set task_specific=True")
+            raise SarError(f"phi={self._phi} < 1 needs the task-specific entries; set task_specific=True")
         self.low = space.low.astype(np.float64)
         self.high = space.high.astype(np.float64)
         self.transform: ActionTransform | None = (
@@ -120,7 +121,7 @@ class SynergyActionWrapper(gym.ActionWrapper):
     def phi(self, value: float) -> None:
         value = check_phi(value)
         if value < 1.0 and not self.task_specific:
-            raise ValueError(
+            raise SarError(
                 "this wrapper was built with N-dimensional actions (phi=1); build it with task_specific=True "
                 "to lower phi later"
             )
@@ -136,7 +137,7 @@ class SynergyActionWrapper(gym.ActionWrapper):
     def action(self, action: Any) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}; got {a.shape}")
+            raise SarError(f"action must have shape {self.action_space.shape}; got {a.shape}")
         n = self.basis.n_synergies
         self._usage += np.abs(np.clip(a[:n], -1.0, 1.0))
         self._usage_steps += 1

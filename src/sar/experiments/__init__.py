@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from sar.errors import SarError
 from sar.experiments.locomotion import LOCOMOTION
 from sar.experiments.recipe import Budget, Recipe, parse_methods, plan, total_samples
 from sar.experiments.reorient import REORIENT
@@ -18,7 +19,7 @@ def get_recipe(name: str) -> Recipe:
         from sar.experiments.ablations import ABLATIONS
 
         valid = ", ".join([*RECIPES, *ABLATIONS])
-        raise ValueError(f"unknown experiment {name!r}; choose one of {valid}")
+        raise SarError(f"unknown experiment {name!r}; choose one of {valid}")
     return RECIPES[name]
 
 

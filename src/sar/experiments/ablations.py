@@ -20,6 +20,7 @@ episodes are the preset's, as for the main experiment.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +28,8 @@ from pathlib import Path
 from sar.experiments.phases import DerivedBasisPhase, EvalPhase, Phase, TrainPhase
 from sar.experiments.recipe import Recipe, _train, plan
 from sar.experiments.reorient import REORIENT
-from sar.train import Method
+from sar.runconfig import Method
+from sar.seeding import evaluation_seed
 
 PHI_VALUES = (0.0, 0.2, 0.4, 0.66, 0.8, 1.0)
 
@@ -72,13 +74,16 @@ class BasisPhase(DerivedBasisPhase):
         from sar.activations import ActivationSet
         from sar.synergies import SynergyBasis
 
-        frames = ActivationSet.load(Path(self.synergy_dir) / "activations.npz").frames
+        acts = ActivationSet.load(Path(self.synergy_dir) / "activations.npz")
+        frames = acts.frames
         n = self.n_synergies
         if self.variant == "random":
             basis = SynergyBasis.random(frames, n, seed=self.seed)
             detail = {"kind": "random orthonormal PCA and Gaussian unmixing, min-max scaled"}
         else:
             larger = min(2 * n, frames.shape[1])
+            for message in acts.check_fit(larger):  # refuses a recording too repetitive for 2N synergies
+                print(f"warning: {message}", file=sys.stderr)
             fitted = SynergyBasis.fit(frames, larger, seed=self.seed)
             indices = range(n) if self.variant == "first" else range(larger - n, larger)
             basis = fitted.subset(indices)
@@ -114,7 +119,8 @@ def plan_ablation(
             config = _train(base.train_env, budget.train, Method.SAR, seed, budget,
                             synergies=str(basis), **{"phi": base.phi, **extra})  # fmt: skip
             run = TrainPhase(config, here / name)
-            phases.extend([run, EvalPhase(run.run_dir, eval_envs, budget.eval_episodes, seed=1000 + seed)])
+            evals = EvalPhase(run.run_dir, eval_envs, budget.eval_episodes, seed=evaluation_seed(seed))
+            phases.extend([run, evals])
 
         for value in ablation.values:
             label = variant_label(value)
@@ -122,7 +128,7 @@ def plan_ablation(
                 sar_run(label, synergies / "synergies.npz", (base.train_env,), phi=value)
             elif ablation.kind == "phi-posthoc" and value != base.phi:
                 phases.append(
-                    EvalPhase(root / "sar", zero_shot, budget.eval_episodes, 1000 + seed, phi=value)
+                    EvalPhase(root / "sar", zero_shot, budget.eval_episodes, evaluation_seed(seed), phi=value)
                 )
             elif ablation.kind in ("first-last", "random"):
                 bases = here / "bases" / label

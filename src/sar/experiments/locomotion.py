@@ -19,7 +19,8 @@ LOCOMOTION = Recipe(
     zero_shot=("myoLegRoughTerrainWalk-v0",),
     transfer_envs=("myoLegHillyTerrainWalk-v0", "myoLegStairTerrainWalk-v0", "myoLegRoughTerrainWalk-v0"),
     presets={
-        "smoke": smoke_budget(transfer=600, activation_episodes=3, eval_episodes=1),
+        # 10 falls of ~41 steps: ~400 frames, the fit needs 10 x N = 200 distinct
+        "smoke": smoke_budget(transfer=600, activation_episodes=10, eval_episodes=1),
         "quick": Budget(
             play=250_000,
             train=250_000,

@@ -12,8 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sar.files import last_row, write_json_atomically
+from sar.runconfig import Method, TrainConfig
 from sar.tasks import task_for_env
-from sar.train import Method, TrainConfig, train, write_json_atomically
+from sar.train import train
 
 if TYPE_CHECKING:
     from sar.synergies import SynergyBasis
@@ -50,17 +52,8 @@ class TrainPhase:
         return (Path(self.run_dir) / "done.json").is_file()
 
     def _last_row(self) -> dict[str, str]:
-        """The last complete row of metrics.csv by column name ({} before the first episodes)."""
-        metrics = Path(self.run_dir) / "metrics.csv"
-        lines = metrics.read_text().strip().splitlines() if metrics.is_file() else []
-        if len(lines) < 2:
-            return {}
-        header = lines[0].split(",")
-        for line in reversed(lines[1:]):  # the last line may be one being written
-            cells = line.split(",")
-            if len(cells) == len(header):
-                return dict(zip(header, cells, strict=True))
-        return {}
+        """The last complete row of metrics.csv ({} before the first episodes)."""
+        return last_row(Path(self.run_dir) / "metrics.csv")
 
     def steps_done(self) -> int:
         """Samples done so far, from the last row of metrics.csv (0 before the first episodes)."""
@@ -101,6 +94,9 @@ class SynergyPhase:
     episodes: int
     keep_percentile: float | None
     seed: int
+    deterministic: bool = False
+    """Record the play policy's mean actions instead of its sampled ones (the default: it acts as it did
+    during play, as the reference tutorial records it)."""
 
     @property
     def key(self) -> Path:
@@ -123,7 +119,10 @@ class SynergyPhase:
         return 0
 
     def describe(self) -> str:
-        return f"record {self.episodes} play episodes on {self.env_id}, fit {self.n_synergies} synergies"
+        mode = "deterministic" if self.deterministic else "stochastic"
+        return (
+            f"record {self.episodes} {mode} play episodes on {self.env_id}, fit {self.n_synergies} synergies"
+        )
 
     def run(self) -> None:
         fit_synergies_from_play(
@@ -134,6 +133,7 @@ class SynergyPhase:
             episodes=self.episodes,
             keep_percentile=self.keep_percentile,
             seed=self.seed,
+            deterministic=self.deterministic,
         )
 
 
@@ -146,34 +146,63 @@ def fit_synergies_from_play(
     episodes: int,
     keep_percentile: float | None,
     seed: int,
+    deterministic: bool = False,
     progress: bool = False,
 ) -> Path:
-    """Roll out the play run's final policy (deterministic, with its saved observation statistics), record
-    activations, fit SAR with ``n_synergies``; returns the basis path. ``fit.json`` is written last."""
+    """Roll out the play run's final policy (with its saved observation statistics; its sampled actions, or
+    its mean ones with ``deterministic``), record activations, fit SAR with ``n_synergies``; returns the
+    basis path. ``fit.json`` is written last.
+
+    Raises:
+        SarError: the recording has fewer than 10 x ``n_synergies`` distinct frames
+            (:meth:`sar.activations.ActivationSet.check_fit`); ``activations.npz`` is kept for a look.
+    """
     from sar.activations import record_activations
     from sar.runs import Run
+    from sar.seeding import recording_seed
     from sar.synergies import fit_reporting_warnings
 
     start = time.monotonic()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    policy = Run.open(play_dir).policy("final", deterministic=True)
+    policy = Run.open(play_dir).policy("final", deterministic=deterministic)
     acts = record_activations(
-        env_id, policy, episodes, seed, keep_percentile=keep_percentile, deterministic=True, progress=progress
+        env_id,
+        policy,
+        episodes,
+        recording_seed(seed),  # the run seed's recording stream (sar.seeding), not the play run's envs'
+        keep_percentile=keep_percentile,
+        deterministic=deterministic,
+        progress=progress,
     )
     acts.save(out_dir / "activations.npz")
+    repeats = acts.check_fit(n_synergies)
+    counts = {
+        "recording": acts.recording,
+        "distinct_episodes": acts.distinct_episodes,
+        "distinct_frames": acts.distinct_frames,
+    }
     basis, messages = fit_reporting_warnings(
         acts.frames,
         n_synergies,
         seed=seed,
-        source={"play_run": str(play_dir), "env_id": env_id, "episodes": len(acts.episode_lengths)},
+        source={
+            "play_run": str(play_dir),
+            "env_id": env_id,
+            "episodes": len(acts.episode_lengths),
+            **counts,
+        },
     )
+    messages = repeats + messages
     for message in messages:
         print(f"warning: {message}", file=sys.stderr)
     path = basis.save(out_dir / "synergies.npz")
     summary = {
         "frames": int(acts.frames.shape[0]),
+        "episodes_requested": int(acts.info["episodes_requested"]),
         "episodes_kept": len(acts.episode_lengths),
+        "filtered_episodes": int(acts.info["filtered_episodes"]),
+        **counts,
         "unstable_episodes": acts.info["unstable_episodes"],
         "n_synergies": basis.n_synergies,
         "vaf": float(basis.explained_vaf),
@@ -216,7 +245,15 @@ class EvalPhase:
     steps = 0
 
     def done(self) -> bool:
-        return all(self.output(env).is_file() for env in self.env_ids)
+        """Every env's result exists and scored the run's final policy as it is now (its step and the
+        hashes of its weights and basis): a retrained run is evaluated again."""
+        return all(self.current(env) for env in self.env_ids)
+
+    def current(self, env_id: str) -> bool:
+        from sar.runs import Run
+
+        path = self.output(env_id)
+        return path.is_file() and Run(Path(self.run_dir)).scored_now(path)
 
     def steps_done(self) -> int:
         return 0
@@ -229,7 +266,7 @@ class EvalPhase:
         from sar.runs import evaluate_run
 
         for env_id in self.env_ids:
-            if not self.output(env_id).is_file():
+            if not self.current(env_id):
                 evaluate_run(
                     self.run_dir, env_id, self.episodes, self.seed, output=self.output(env_id), phi=self.phi
                 )

@@ -14,9 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sar.agents import AgentConfig
+from sar.errors import SarError
 from sar.experiments.phases import EvalPhase, Phase, SubsetPhase, SynergyPhase, TrainPhase
+from sar.runconfig import Method, TrainConfig
+from sar.seeding import evaluation_seed
 from sar.synergies import as_enum
-from sar.train import Method, TrainConfig
 
 TARGET_METHODS = (Method.SAR, Method.E2E, Method.CURR)
 
@@ -90,7 +92,7 @@ class Recipe:
     def budget(self, preset: str) -> Budget:
         if preset not in self.presets:
             valid = ", ".join(self.presets)
-            raise ValueError(f"unknown preset {preset!r} for {self.name}; choose one of {valid}")
+            raise SarError(f"unknown preset {preset!r} for {self.name}; choose one of {valid}")
         return self.presets[preset]
 
 
@@ -101,10 +103,10 @@ def parse_methods(methods: str | Sequence[str]) -> tuple[Method, ...]:
     chosen = []
     for name in names:
         if name not in {m.value for m in TARGET_METHODS}:
-            raise ValueError(f"unknown method {name!r}; choose from {valid}")
+            raise SarError(f"unknown method {name!r}; choose from {valid}")
         chosen.append(as_enum(Method, name, "method"))
     if not chosen:
-        raise ValueError(f"no methods given; choose from {valid}")
+        raise SarError(f"no methods given; choose from {valid}")
     return tuple(dict.fromkeys(chosen))
 
 
@@ -143,7 +145,7 @@ def plan(
     budget = recipe.budget(preset)
     chosen = parse_methods(methods)
     if not seeds:
-        raise ValueError("no seeds given (e.g. --seeds 0,1,2)")
+        raise SarError("no seeds given (e.g. --seeds 0,1,2)")
     phases: list[Phase] = []
     for seed in seeds:
         root = Path(out) / recipe.name / preset / f"seed{seed}"
@@ -191,7 +193,8 @@ def plan(
                 config = _train(env_id, samples, method, seed, budget, **extra)
                 run = TrainPhase(config, where / method.value)
                 phases.append(run)
-                phases.append(EvalPhase(run.run_dir, eval_envs, budget.eval_episodes, seed=1000 + seed))
+                evals = EvalPhase(run.run_dir, eval_envs, budget.eval_episodes, seed=evaluation_seed(seed))
+                phases.append(evals)
     return phases
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from sar.agents import AgentConfig
 from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
 from sar.realobjs import SET_ENV_ID
-from sar.train import Method
+from sar.runconfig import Method
 
 REORIENT = Recipe(
     name="reorient",
@@ -27,7 +27,8 @@ REORIENT = Recipe(
     transfer_methods=(Method.SAR, Method.E2E),
     transfer_synergies=8,
     presets={
-        "smoke": smoke_budget(transfer=600, activation_episodes=6, eval_episodes=3),
+        # 20 drops of ~24 steps: ~470 frames, the fit needs 10 x N = 200 distinct
+        "smoke": smoke_budget(transfer=600, activation_episodes=20, eval_episodes=3),
         "quick": Budget(
             play=250_000,
             train=300_000,

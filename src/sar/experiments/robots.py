@@ -26,7 +26,7 @@ from __future__ import annotations
 from sar.agents import AgentConfig
 from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
 from sar.robots import HUMANOID, SHADOW_PLAY, SHADOW_REORIENT, SHADOW_VARIANTS, dense
-from sar.train import Method
+from sar.runconfig import Method
 
 _MEASURED = (
     "measured by benchmarks/robot_throughput.py (docs/robots/throughput.json; 2-core AMD EPYC VM, one run "
@@ -106,7 +106,8 @@ HUMANOID_RECIPE = Recipe(
     phi=0.66,
     zero_shot=(),
     presets={
-        "smoke": smoke_budget(activation_episodes=3, eval_episodes=2),
+        # 8 falls of ~20 steps: ~160 frames, the fit needs 10 x N = 80 distinct
+        "smoke": smoke_budget(activation_episodes=8, eval_episodes=2),
         "quick": Budget(
             play=100_000,
             train=500_000,

@@ -17,9 +17,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sar.experiments.phases import Phase
-from sar.experiments.scheduler import Ended, Ending, Outcome, run_attempt, schedule
+from sar.experiments.scheduler import Ended, Ending, Outcome, read_attempts, run_attempt, schedule
 
 INTERRUPTED_EXIT = 130
+BUSY_EXIT = 75
+"""A worker whose phase another live process holds (EX_TEMPFAIL); its attempts.jsonl says so too."""
 
 
 def _die_with_parent() -> None:
@@ -41,6 +43,8 @@ def _worker(phase: Phase, attempt: int, cores: list[int] | None, threads: int, l
         ending = Ending.INTERRUPTED
     if ending is Ending.INTERRUPTED:
         raise SystemExit(INTERRUPTED_EXIT)
+    if ending is Ending.BUSY:
+        raise SystemExit(BUSY_EXIT)
 
 
 def _core_slots(jobs: int) -> list[list[int]] | None:
@@ -68,7 +72,7 @@ class LocalBackend:
         self.threads = len(self.slots[0]) if self.slots else 1
         self.free = list(range(jobs))
         self.logs = logs
-        self.procs: dict[object, tuple[Phase, mp.process.BaseProcess, int]] = {}
+        self.procs: dict[object, tuple[Phase, mp.process.BaseProcess, int, int]] = {}
         self.stopping = False
         self.signalled: set[object] = set()
         self.ctx = mp.get_context("spawn")
@@ -79,26 +83,30 @@ class LocalBackend:
         cores = self.slots[slot] if self.slots else None
         proc = self.ctx.Process(target=_worker, args=(phase, attempt, cores, self.threads, log), daemon=False)
         proc.start()
-        self.procs[phase.key] = (phase, proc, slot)
+        self.procs[phase.key] = (phase, proc, slot, attempt)
 
     def wait(self, timeout: float) -> list[Ended]:
-        sentinels = [proc.sentinel for _, proc, _ in self.procs.values()]
+        sentinels = [proc.sentinel for _, proc, _, _ in self.procs.values()]
         if sentinels:
             mp.connection.wait(sentinels, timeout)
         ended = []
-        for key, (phase, proc, slot) in list(self.procs.items()):
+        for key, (phase, proc, slot, attempt) in list(self.procs.items()):
             if proc.is_alive():
                 continue
             proc.join()
             del self.procs[key]
             self.free.append(slot)
-            ended.append(Ended(phase, *self._ending(proc.exitcode, phase)))
+            ended.append(Ended(phase, *self._ending(proc.exitcode, phase, attempt)))
         return ended
 
-    def _ending(self, code: int | None, phase: Phase) -> tuple[Ending, str]:
+    def _ending(self, code: int | None, phase: Phase, attempt: int = 0) -> tuple[Ending, str]:
         where = f"; see {phase.log_path}" if self.logs else ""
         if code == 0:
             return Ending.DONE, ""
+        if code == BUSY_EXIT:  # the attempt's record says so too, unless the phase itself exited 75
+            record = _end_record(phase, attempt)
+            if record.get("ending") == Ending.BUSY.value:
+                return Ending.BUSY, str(record.get("detail", ""))
         if code == INTERRUPTED_EXIT or (self.stopping and code == -signal.SIGTERM):
             return Ending.INTERRUPTED, "the worker checkpointed and stopped"
         if code is not None and code < 0:
@@ -106,15 +114,21 @@ class LocalBackend:
         return Ending.FAILED, f"exit {code}{where}"
 
     def running(self) -> list[Phase]:
-        return [phase for phase, _, _ in self.procs.values()]
+        return [phase for phase, _, _, _ in self.procs.values()]
 
     def interrupt(self) -> None:
         """SIGTERM each running worker once (it checkpoints and exits 130)."""
         self.stopping = True
-        for key, (_, proc, _) in self.procs.items():
+        for key, (_, proc, _, _) in self.procs.items():
             if key not in self.signalled and proc.pid is not None and proc.is_alive():
                 os.kill(proc.pid, signal.SIGTERM)
                 self.signalled.add(key)
+
+
+def _end_record(phase: Phase, attempt: int) -> dict:
+    """The end line of ``attempt`` in the phase's attempts.jsonl ({} if it has none)."""
+    ends = [a for a in read_attempts(phase) if a.get("event") == "end" and a.get("attempt") == attempt]
+    return ends[-1] if ends else {}
 
 
 def execute(

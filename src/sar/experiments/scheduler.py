@@ -5,7 +5,9 @@ One loop serves ``sar run`` (worker processes on this machine, :mod:`sar.experim
 phases and says how each ended. A phase whose worker died (killed, out of memory, node lost) or was told to
 stop by someone else is started again, up to ``retries`` times; a training run then continues from its last
 checkpoint (:func:`sar.train.train` resumes), so a retry repeats at most ``checkpoint_every`` samples and
-overwrites nothing the finished part wrote. A phase that raised is not retried: it would raise again.
+overwrites nothing the finished part wrote. A phase that raised is not retried: it would raise again. A phase
+that another live process holds (its phase lock, or its run directory: :class:`sar.errors.RunBusy`) has not
+failed: it waits, and starts once that process lets go, without using up one of its retries.
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ from typing import Any, Protocol
 
 from tqdm.auto import tqdm
 
+from sar.errors import RunBusy
 from sar.experiments.phases import Phase, TrainPhase
-from sar.train import RunInterrupted, checkpoint_step
+from sar.rundir import checkpoint_step
+from sar.train import RunInterrupted
 
 
 class Ending(StrEnum):
@@ -40,6 +44,9 @@ class Ending(StrEnum):
     """Its worker died: killed, out of memory, node lost. Retried from the last checkpoint."""
     INTERRUPTED = "interrupted"
     """It checkpointed and stopped on request (SIGINT / SIGTERM / a Ray cancel)."""
+    BUSY = "busy"
+    """Another live process holds the phase or its run directory (:class:`sar.errors.RunBusy`); nothing
+    ran. Started again once it is free, without counting as a retry."""
 
 
 @dataclass(frozen=True)
@@ -99,17 +106,66 @@ def _record(phase: Phase, entry: dict[str, Any]) -> None:
         f.write(json.dumps({**entry, "at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}) + "\n")
 
 
+def lock_path(phase: Phase) -> Path:
+    """The phase's lock file, ``.attempt.lock`` beside ``attempts.jsonl``: held while an attempt runs."""
+    return attempts_path(phase).with_name(".attempt.lock")
+
+
 @contextlib.contextmanager
 def _phase_lock(phase: Phase) -> Iterator[None]:
     """One process per phase at a time, whichever sweep or run started it (an advisory lock the OS drops
-    when the process dies)."""
-    path = attempts_path(phase).with_name(".attempt.lock")
+    when the process dies).
+
+    Raises:
+        RunBusy: another live process holds it.
+    """
+    path = lock_path(phase)
     with open(path, "a+") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise ValueError(f"{phase.key} is being run by another process; wait for it or stop it") from None
+            raise RunBusy(f"{phase.key} is being run by another process; wait for it or stop it") from None
         yield
+
+
+def _held_elsewhere(phase: Phase) -> bool:
+    """Whether another process holds the phase's lock now (tried and let go at once; a missing lock file
+    is nobody's)."""
+    try:
+        fd = os.open(lock_path(phase), os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:  # a file system without flock: let the worker find out
+        return False
+    finally:
+        os.close(fd)  # also lets go of the lock if it was taken
+    return False
+
+
+BUSY_MARK = "RunBusy: "
+"""How a RunBusy reads in an error's text, for a backend that hands the exception back only as text."""
+
+
+def is_busy(error: BaseException | str | None) -> bool:
+    """Whether ``error`` says the phase or its run directory is held by another live process: a
+    :class:`sar.errors.RunBusy`, also as the cause of a wrapper (Ray's ``RayTaskError.cause``,
+    ``raise ... from``), or the last line of its text when only that came back
+    (``sar.errors.RunBusy: ...``, ``RunBusy: ...``)."""
+    seen: set[int] = set()
+    while isinstance(error, BaseException) and id(error) not in seen:
+        if isinstance(error, RunBusy):
+            return True
+        seen.add(id(error))
+        error = getattr(error, "cause", None) or error.__cause__
+    if isinstance(error, str):
+        lines = error.strip().splitlines()
+        last = lines[-1].strip() if lines else ""
+        return last.startswith(BUSY_MARK) or last.startswith("sar.errors." + BUSY_MARK)
+    return False
 
 
 def run_attempt(
@@ -117,7 +173,8 @@ def run_attempt(
 ) -> Ending:
     """Run one attempt of ``phase`` in this (worker) process and record it in ``attempts.jsonl``.
 
-    Returns DONE or INTERRUPTED; anything the phase raises is recorded and raised again.
+    Returns DONE, INTERRUPTED, or BUSY when another live process holds the phase or its run directory
+    (:class:`sar.errors.RunBusy`); anything else the phase raises is recorded and raised again.
     """
     if log_path is not None:
         Path(log_path).parent.mkdir(parents=True, exist_ok=True)
@@ -156,12 +213,20 @@ def run_attempt(
         print(f"interrupted: {exc}", file=sys.stderr)
         return end(Ending.INTERRUPTED, str(exc))
     except BaseException as exc:
+        if is_busy(exc):
+            print(f"busy: {exc}", file=sys.stderr)
+            return end(Ending.BUSY, str(exc))
         end(Ending.FAILED, f"{type(exc).__name__}: {exc}")
         raise
     return end(Ending.DONE)
 
 
 # ---------------------------------------------------------------- the loop, in the driver
+BUSY_WAIT_S = 10.0
+"""How long a phase whose worker found it busy (another process holds its run directory) waits before it
+is started again (a worker costs seconds to start; a phase whose own lock is taken costs nothing to look at,
+and is looked at every round)."""
+
 VISIBLE_WAIT_S = 60.0
 """How long a phase whose worker reported it done may take to show its output here (a shared file
 system's attribute cache can hide a file another node just wrote for tens of seconds)."""
@@ -190,13 +255,17 @@ class Outcome:
     """Attempts started in this invocation, per phase key."""
     details: dict[Any, str] = field(default_factory=dict)
     """Why a phase failed or was retried, per phase key."""
+    busy: dict[Any, int] = field(default_factory=dict)
+    """Of ``tries``, the attempts that found the phase held by another process (they use up no retry)."""
+    waiting: dict[Any, str] = field(default_factory=dict)
+    """Phases waiting now for another live process to let go of them, per key: what holds them."""
 
     def status(self, phase: Phase) -> str:
         for name, group in (("done", self.done), ("already done", self.skipped), ("FAILED", self.failed),
-                            ("blocked", self.blocked), ("pending", self.pending)):  # fmt: skip
+                            ("blocked", self.blocked)):  # fmt: skip
             if any(p.key == phase.key for p in group):
                 return name
-        return "pending"
+        return "waiting" if phase.key in self.waiting else "pending"
 
 
 def critical_path_order(phases: Sequence[Phase]) -> list[Phase]:
@@ -232,8 +301,16 @@ def schedule(
     retries: int = 2,
     poll_s: float = 1.0,
     show_bar: bool = True,
+    busy_wait_s: float = BUSY_WAIT_S,
+    on_event: Callable[[str, Phase, Outcome], None] | None = None,
 ) -> Outcome:
     """Run ``phases`` on ``backend`` in dependency order and report what happened.
+
+    A phase another live process holds is not failed but waits: one whose phase lock is taken is not
+    started until it is free (looked at every ``poll_s``); one whose worker found it busy (its run
+    directory's lock, say) is started again after ``busy_wait_s``; neither uses up a retry. ``on_event``, if
+    given, hears ``(event, phase, outcome)`` for each "start", "done", "retry", "waiting" (a phase found
+    busy; said once until an attempt of it ends otherwise) and "failed".
 
     Raises:
         RunInterrupted: SIGINT / SIGTERM arrived; the running phases checkpointed and stopped.
@@ -247,7 +324,22 @@ def schedule(
     submitted: dict[Any, Phase] = {}
     outcome = Outcome(done=[], skipped=skipped, failed=[], blocked=[])
     failed_keys: set[Any] = set()
+    not_before: dict[Any, float] = {}  # a phase its worker found busy: not started again before then
+    announced: set[Any] = set()  # phases said to be busy (once, until one of their attempts ends otherwise)
     stop = {"requested": False}
+
+    def notify(event: str, phase: Phase) -> None:
+        if on_event is not None:
+            on_event(event, phase, outcome)
+
+    def wait_for(phase: Phase, detail: str) -> None:
+        outcome.waiting[phase.key] = detail
+        if phase.key not in announced:
+            announced.add(phase.key)
+            tqdm.write(
+                f"busy   {label(phase)}: {detail}; it starts once that process lets go", file=sys.stderr
+            )
+            notify("waiting", phase)
 
     def on_signal(signum: int, _frame: Any) -> None:
         # only the flag: the loop tells the backend (every round, so a phase submitted while the signal
@@ -270,8 +362,11 @@ def schedule(
     def start(phase: Phase) -> None:
         outcome.tries[phase.key] = outcome.tries.get(phase.key, 0) + 1
         attempt = len([a for a in read_attempts(phase) if a.get("event") == "start"]) + 1
+        outcome.waiting.pop(phase.key, None)
+        not_before.pop(phase.key, None)
         backend.submit(phase, attempt)
         submitted[phase.key] = phase
+        notify("start", phase)
 
     try:
         while pending or submitted:
@@ -285,12 +380,20 @@ def schedule(
                     failed_keys.add(phase.key)
                     continue
                 if all(n in finished for n in needs):
+                    if time.monotonic() < not_before.get(phase.key, 0.0):
+                        continue  # its worker found it busy a moment ago
+                    if _held_elsewhere(phase):  # its lock is taken: leave it until it is free
+                        wait_for(phase, f"{phase.key} is being run by another process")
+                        continue
                     tqdm.write(f"start  {label(phase)}: {phase.describe()}", file=sys.stderr)
                     pending.remove(phase)
                     start(phase)
             if not submitted:
                 if stop["requested"] or not pending:
                     break
+                if any(p.key in outcome.waiting for p in pending):
+                    time.sleep(poll_s)  # nothing runs but what waits for another process: look again
+                    continue
                 # everything left waits on something outside this plan that is not done
                 outcome.blocked.extend(pending)
                 pending.clear()
@@ -300,11 +403,24 @@ def schedule(
             for ended in backend.wait(poll_s):
                 phase = ended.phase
                 del submitted[phase.key]
-                tries = outcome.tries[phase.key]
+                busy = ended.ending is Ending.BUSY or (
+                    ended.ending is Ending.FAILED and is_busy(ended.detail)
+                )
+                if busy:
+                    outcome.busy[phase.key] = outcome.busy.get(phase.key, 0) + 1
+                else:
+                    announced.discard(phase.key)
+                tries = outcome.tries[phase.key] - outcome.busy.get(phase.key, 0)  # busy ones are free
                 if ended.ending is Ending.DONE and _visible(phase):
                     finished.add(phase.key)
                     outcome.done.append(phase)
                     tqdm.write(f"done   {label(phase)}", file=sys.stderr)
+                    notify("done", phase)
+                elif busy:  # another process holds it (its run directory, say): not an error; later
+                    pending.insert(0, phase)
+                    not_before[phase.key] = time.monotonic() + busy_wait_s
+                    if not stop["requested"]:
+                        wait_for(phase, ended.detail or "held by another process")
                 elif stop["requested"] and ended.ending in (Ending.INTERRUPTED, Ending.CRASHED):
                     pending.append(phase)  # stopped on request: resumed by the next invocation
                 elif ended.ending in (Ending.INTERRUPTED, Ending.CRASHED) and tries <= retries:
@@ -317,6 +433,7 @@ def schedule(
                         file=sys.stderr,
                     )
                     pending.insert(0, phase)
+                    notify("retry", phase)
                 else:
                     failed_keys.add(phase.key)
                     outcome.failed.append(phase)
@@ -325,15 +442,17 @@ def schedule(
                         detail = f"{ended.ending.value} {tries} times; last: {detail}"
                     outcome.details[phase.key] = detail
                     tqdm.write(f"FAILED {label(phase)}: {detail}", file=sys.stderr)
+                    notify("failed", phase)
             progress = sum(p.steps if p.key in finished else p.steps_done() for p in phases)
             bar.update(max(progress - bar.n, 0))
             running = backend.running()
             shown = ((p, p.latest()) for p in running if getattr(p, "latest", None))  # one read each
             latest = [f"{label(p)} {text}" for p, text in shown if text]
             queued = len(submitted) - len(running)
+            waiting = f" waiting {len(outcome.waiting)}" if outcome.waiting else ""
             bar.set_postfix_str(
                 f"done {len(finished)}/{len(phases)} running {len(running)} failed {len(outcome.failed)} "
-                f"pending {len(pending) + queued}" + (f" | {'; '.join(latest)}" if latest else ""),
+                f"pending {len(pending) + queued}{waiting}" + (f" | {'; '.join(latest)}" if latest else ""),
                 refresh=False,
             )
     finally:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sar.errors import SarError
+
 MASS = 1.2
 """kg, the mass every Reorient object gets at each episode (MyoSuite's reorient_sar envs)."""
 
@@ -79,7 +81,7 @@ BY_NAME: dict[str, RealObject] = {o.name: o for o in REAL_OBJECTS}
 
 
 def get_object(name: str) -> RealObject:
-    """The object called ``name``, or a ValueError listing the set."""
+    """The object called ``name``, or a SarError listing the set."""
     if name not in BY_NAME:
-        raise ValueError(f"unknown real object {name!r}; choose from {', '.join(BY_NAME)}")
+        raise SarError(f"unknown real object {name!r}; choose from {', '.join(BY_NAME)}")
     return BY_NAME[name]

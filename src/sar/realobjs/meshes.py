@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from sar.errors import SarError
 from sar.realobjs.catalog import RealObject, get_object
 
 VISUAL_FACES = 2000
@@ -49,7 +50,7 @@ def data_root() -> Path:
     """``pybullet_data``'s folder in the installed ``pybullet`` wheel, found without importing pybullet."""
     spec = importlib.util.find_spec("pybullet_data")
     if spec is None or not spec.submodule_search_locations:
-        raise FileNotFoundError(
+        raise SarError(
             "the real-object meshes come from the 'pybullet' package, which is not installed; "
             "install it with: pip install pybullet"
         )
@@ -57,10 +58,10 @@ def data_root() -> Path:
 
 
 def mesh_path(obj: RealObject) -> Path:
-    """Where ``obj``'s mesh is in the installed package (FileNotFoundError naming it if missing)."""
+    """Where ``obj``'s mesh is in the installed package (a SarError naming it if missing)."""
     path = data_root() / obj.file
     if not path.is_file():
-        raise FileNotFoundError(f"{obj.name}: {path} is missing from the installed pybullet package")
+        raise SarError(f"{obj.name}: {path} is missing from the installed pybullet package")
     return path
 
 

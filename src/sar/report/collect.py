@@ -16,12 +16,12 @@ from typing import Any
 
 from sar.evaluate import EvalResult
 from sar.experiments import RECIPES
-from sar.experiments.summary import eval_row, variant_of
-from sar.train import CONTRIBUTIONS, Method, TrainConfig, read_table
+from sar.files import read_table
+from sar.report.summary import EXPERIMENT_FILE, eval_row, variant_of
+from sar.runconfig import Method, TrainConfig
+from sar.rundir import CONTRIBUTIONS
 
 SEED_DIR = re.compile(r"^seed(\d+)$")
-EXPERIMENT_FILE = "experiment.json"
-"""Written by ``sar run`` into the experiment folder: the command line, recipe, preset, methods, seeds."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class Experiment:
     command: str | None = None
     """The `sar run` command line, when experiment.json recorded it."""
     rows: list[dict[str, Any]] = field(default_factory=list)
-    """The experiment table: one row per run and evaluation env (:func:`sar.experiments.summary.eval_row`)."""
+    """The experiment table: one row per run and evaluation env (:func:`sar.report.summary.eval_row`)."""
 
     @property
     def name(self) -> str:

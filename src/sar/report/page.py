@@ -15,10 +15,10 @@ from typing import Any
 import jinja2
 
 from sar import __version__
-from sar.experiments.summary import table_cells
 from sar.report.ablations import ablation_figures
 from sar.report.collect import Experiment, find_experiments
 from sar.report.figures import LABELS, Figure, Missing, all_figures, metric_label, seeds_text
+from sar.report.summary import table_cells
 from sar.tasks import task_for_env
 
 NOT_YET = (
@@ -74,7 +74,10 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
     note = (
         f"{metric_label(metric, 'eval')[1]} per evaluation env, "
         f"{'/'.join(map(str, episodes))} episodes each; "
-        "samples and hours are counted from the start of play (SAR-RL's hours include the synergy fit)."
+        "samples and hours are counted from the start of play (SAR-RL's hours include the synergy fit); "
+        "recording episodes are the play-policy episodes rolled out to record the activations SAR-RL's "
+        "basis was fitted on (the paper does not count them); an episode that made the simulation unstable "
+        "counts as a failure that walked 0 m."
     )
     return table, note
 

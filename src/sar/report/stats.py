@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from sar.errors import SarError
+
 CONFIDENCE = 0.95
 REPS = 2000
 
@@ -70,7 +72,7 @@ def curve_band(
         common &= set(np.asarray(x, dtype=float).tolist())
     xs = np.array(sorted(common))
     if xs.size == 0:
-        raise ValueError("the curves share no x values (were they evaluated at different steps?)")
+        raise SarError("the curves share no x values (were they evaluated at different steps?)")
     table = np.array(
         [[dict(zip(map(float, x), map(float, y), strict=True))[v] for v in xs] for x, y in curves]
     )

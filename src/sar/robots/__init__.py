@@ -15,6 +15,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sar.errors import SarError
+
 SHADOW_VARIANTS = {"capsule": "sarShadowCapsuleRotate-v0", "cylinder": "sarShadowCylinderRotate-v0"}
 SHADOW_REORIENT = {"8": "sarShadowReorient8-v0", "100": "sarShadowReorient100-v0"}
 SHADOW_PLAY = "HandManipulateEggRotate-v1"
@@ -29,7 +31,7 @@ def dense(env_id: str) -> str:
     on the sparse reward, SAC without hindsight relabelling learns nothing (docs/results.md, measured)."""
     name, _, version = env_id.rpartition("-")
     if not name or name.endswith("Dense") or not re.fullmatch(r"v\d+", version):
-        raise ValueError(f"{env_id!r} is not a sparse-reward Shadow Hand id")
+        raise SarError(f"{env_id!r} is not a sparse-reward Shadow Hand id")
     return f"{name}Dense-{version}"
 
 
@@ -72,7 +74,7 @@ def prepare(env_id: str) -> None:
         try:
             import_gymnasium_robotics()
         except ImportError:
-            raise ValueError(f"{env_id} needs gymnasium-robotics: pip install -e '.[robots]'") from None
+            raise SarError(f"{env_id} needs gymnasium-robotics: pip install -e '.[robots]'") from None
 
 
 class GoalTaskAdapter(gym.Wrapper):

@@ -23,6 +23,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from sar.errors import SarError
 from sar.robots.compat import import_gymnasium_robotics
 
 import_gymnasium_robotics()
@@ -98,7 +99,7 @@ class ShadowGeometryEnv(_EditedEggEnv):
 
     def __init__(self, geometry: str, **kwargs: Any) -> None:
         if geometry not in GEOMETRIES:
-            raise ValueError(f"unknown geometry {geometry!r}; choose one of {', '.join(GEOMETRIES)}")
+            raise SarError(f"unknown geometry {geometry!r}; choose one of {', '.join(GEOMETRIES)}")
         self.geometry = geometry
         super().__init__(**kwargs)
         EzPickle.__init__(self, geometry, **kwargs)  # the library's records only its own arguments
@@ -119,7 +120,7 @@ class ShadowReorientEnv(_EditedEggEnv):
 
     def __init__(self, objects: str, **kwargs: Any) -> None:
         if objects not in ("8", "100"):
-            raise ValueError(f"objects must be '8' or '100'; got {objects!r}")
+            raise SarError(f"objects must be '8' or '100'; got {objects!r}")
         self.objects = reorient_objects(objects)
         self.object_index, self.redraws, self._tries = 0, 0, 0
         super().__init__(**kwargs)

@@ -18,8 +18,10 @@ from typing import Any
 
 import yaml
 
+from sar.errors import RunBusy, SarError
 from sar.experiments.phases import Phase, TrainPhase
 from sar.experiments.scheduler import Outcome, read_attempts, schedule
+from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
     Resources,
     RunSpec,
@@ -30,7 +32,7 @@ from sar.sweep.spec import (
     parse_grid,
     parse_spec,
 )
-from sar.train import RunInterrupted, checkpoint_step
+from sar.train import RunInterrupted
 
 __all__ = ["SpecError", "Sweep", "SweepSpec", "load_spec", "parse_grid", "parse_spec"]
 
@@ -97,7 +99,7 @@ class Sweep:
     def write_status(self, outcome: Outcome | None, backend: str) -> Path:
         from datetime import UTC, datetime
 
-        from sar.train import write_json_atomically
+        from sar.files import write_json_atomically
 
         phases = []
         for phase in self.phases:
@@ -123,7 +125,7 @@ class Sweep:
 
     def write_summaries(self, command: str) -> list[Path]:
         """Each entry's results table (as ``sar run`` writes it) and its ``experiment.json`` record."""
-        from sar.experiments.summary import record_experiment, summarize, summary_path, write_csv
+        from sar.report.summary import record_experiment, summarize, summary_path, write_csv
 
         groups: dict[Path, list[RunSpec]] = {}  # entries that share one table are summarized together
         for run in self.spec.runs:
@@ -159,7 +161,7 @@ def _sweep_lock(spec: SweepSpec) -> Iterator[None]:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise ValueError(
+            raise RunBusy(
                 f"another `sar sweep {spec.name}` is running on {spec.out}; wait for it or stop it"
             ) from None
         yield
@@ -183,7 +185,7 @@ def run_sweep(
     """
     spec = sweep.spec
     if backend == "ray" and not spec.out.is_absolute():
-        raise ValueError(f"out {spec.out}: give an absolute path on a file system every node mounts")
+        raise SarError(f"out {spec.out}: give an absolute path on a file system every node mounts")
     if all(p.done() for p in sweep.phases):
         echo(f"sweep {spec.name}: all {len(sweep.phases)} phases are already done; nothing to run")
         for line in sweep.table(None):
@@ -235,7 +237,7 @@ def _on_ray(sweep: Sweep, address: str | None, poll_s: float, echo: Callable[[st
         for res in sweep.resources.values():  # a task runs on one node: it must fit the largest
             if not any(res.cpus <= n.get("CPU", 0) and res.gpus <= n.get("GPU", 0) for n in nodes):
                 biggest = max(nodes, key=lambda n: (n.get("GPU", 0), n.get("CPU", 0)), default={})
-                raise ValueError(
+                raise SarError(
                     f"a run asks for {res.cpus:g} CPU / {res.gpus:g} GPU but no node has that much (the "
                     f"largest: {biggest.get('CPU', 0):g} CPU / {biggest.get('GPU', 0):g} GPU); lower "
                     "resources in the spec"

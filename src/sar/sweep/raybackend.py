@@ -18,8 +18,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from sar.errors import SarError
 from sar.experiments.phases import Phase
-from sar.experiments.scheduler import Ended, Ending, read_attempts, run_attempt
+from sar.experiments.scheduler import Ended, Ending, is_busy, read_attempts, run_attempt
 from sar.sweep.spec import Resources
 
 PROBE_TIMEOUT_S = 180.0
@@ -29,7 +30,7 @@ def _import_ray() -> Any:
     try:
         import ray
     except ImportError:
-        raise ValueError("--backend ray needs Ray: pip install -e '.[ray]' (on every node)") from None
+        raise SarError("--backend ray needs Ray: pip install -e '.[ray]' (on every node)") from None
     return ray
 
 
@@ -65,14 +66,12 @@ def connect(address: str | None) -> Any:
     try:
         ray.init(address=address, log_to_driver=False, logging_level="ERROR", configure_logging=True)
     except ray.exceptions.AuthenticationError:  # a ConnectionError too: caught first
-        raise ValueError(
+        raise SarError(
             f"Ray cluster at {address!r} refused this machine's token: copy `ray get-auth-token` from "
             "the head node to ~/.ray/auth_token (docs/sweeps.md)"
         ) from None
     except ConnectionError as exc:
-        raise ValueError(
-            f"no Ray cluster at {address!r} ({exc}); start one with `ray start --head`"
-        ) from None
+        raise SarError(f"no Ray cluster at {address!r} ({exc}); start one with `ray start --head`") from None
     return ray
 
 
@@ -80,11 +79,11 @@ def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
     """Fail fast on a HOST:PORT nobody listens on (``ray.init`` would keep retrying for minutes)."""
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit():
-        raise ValueError(f"--address {address!r}: write HOST:PORT as `ray start --head` printed it, or auto")
+        raise SarError(f"--address {address!r}: write HOST:PORT as `ray start --head` printed it, or auto")
     try:
         socket.create_connection((host, int(port)), timeout=timeout_s).close()
     except OSError as exc:
-        raise ValueError(
+        raise SarError(
             f"no Ray cluster answers at {address} ({exc.strerror or exc}); start one with `ray start --head` "
             "or check the address"
         ) from None
@@ -114,13 +113,13 @@ def check_nodes(ray: Any, out: Path) -> list[str]:
         try:
             answers = ray.get(refs, timeout=PROBE_TIMEOUT_S)
         except ray.exceptions.GetTimeoutError:
-            raise ValueError(
+            raise SarError(
                 f"the cluster's nodes did not answer within {PROBE_TIMEOUT_S:.0f} s; check `ray status`"
             ) from None
         except ray.exceptions.RayError as exc:  # e.g. a node without sar installed, or one that died
             cause = getattr(exc, "cause", None) or exc
             first = str(cause).strip().splitlines()
-            raise ValueError(
+            raise SarError(
                 f"a node could not run sar's check ({type(cause).__name__}: {first[-1] if first else ''}); "
                 "is the same sar commit installed on every node, and is every node up (`ray status`)?"
             ) from None
@@ -130,11 +129,11 @@ def check_nodes(ray: Any, out: Path) -> list[str]:
     for node, (host, sees, digest) in zip(nodes, answers, strict=True):
         where = f"node {host} ({node['NodeManagerAddress']})"
         if not sees:
-            raise ValueError(
+            raise SarError(
                 f"{where} does not see {out}: put --out on a file system every node mounts, at the same path"
             )
         if digest != mine:
-            raise ValueError(
+            raise SarError(
                 f"{where} runs another version of sar (source {digest}, here {mine}); install the same "
                 "commit on every node"
             )
@@ -180,6 +179,8 @@ class RayBackend:
         except errors.RayTaskError as exc:  # the phase itself raised
             cause = exc.cause if getattr(exc, "cause", None) is not None else exc
             text = str(cause).strip().splitlines()
+            if is_busy(exc) or is_busy(str(exc)):  # held by another process (the type or its traceback)
+                return Ended(phase, Ending.BUSY, text[-1] if text else "held by another process")
             return Ended(phase, Ending.FAILED, f"{type(cause).__name__}: {text[-1] if text else ''}; see "
                          f"{phase.log_path}")  # fmt: skip
         except (errors.RuntimeEnvSetupError, errors.TaskUnschedulableError) as exc:  # would fail again

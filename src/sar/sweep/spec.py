@@ -32,6 +32,7 @@ from typing import Any
 
 import yaml
 
+from sar.errors import SarError
 from sar.experiments import RECIPES, get_recipe, parse_methods, plan
 from sar.experiments.ablations import ABLATIONS, plan_ablation
 from sar.experiments.phases import Phase, TrainPhase
@@ -113,7 +114,7 @@ class SweepSpec:
         return {"name": self.name, "out": str(self.out), "retries": self.retries, "runs": runs}
 
 
-class SpecError(ValueError):
+class SpecError(SarError):
     """A sweep specification that cannot run; the message names the field and the fix."""
 
 

@@ -10,8 +10,11 @@ from typing import Any
 
 from sar.evaluate import EvalResult
 from sar.experiments.phases import EvalPhase, Phase, TrainPhase
+from sar.runconfig import Method, TrainConfig
 from sar.tasks import task_for_env
-from sar.train import Method, TrainConfig
+
+EXPERIMENT_FILE = "experiment.json"
+"""Written by ``sar run`` into the experiment folder: the command line, recipe, preset, methods, seeds."""
 
 COLUMNS = (
     "seed",
@@ -19,15 +22,24 @@ COLUMNS = (
     "variant",
     "trained_on",
     "samples_total",
+    "recording_episodes",
     "wall_clock_h_total",
     "eval_env",
     "episodes",
     "unstable_episodes",
+    "distinct_episodes",
     "success_any",
     "success_final",
     "distance_m",
     "return",
+    "success_any_stable",
+    "success_final_stable",
+    "distance_m_stable",
 )
+"""``success_*`` and ``distance_m`` count an unstable-simulation episode as a failure that walked 0 m;
+``*_stable`` leave such episodes out (:mod:`sar.evaluate`). ``recording_episodes``: the play-policy
+episodes rolled out to record the activations SAR-RL's basis was fitted on (env interactions the paper
+does not count in its budgets; 0 for the other methods)."""
 
 
 def _wall_clock_s(run_dir: Path) -> float | None:
@@ -50,6 +62,25 @@ def _fit_clock_s(fit_dir: Path) -> float:
     if not fit.is_file() and derived.is_file() and "of" in json.loads(derived.read_text()):
         fit = Path(json.loads(derived.read_text())["of"]) / "fit.json"
     return float(json.loads(fit.read_text()).get("wall_clock_s", 0.0)) if fit.is_file() else 0.0
+
+
+def recording_episodes(fit_dir: Path | None) -> int:
+    """Episodes rolled out to record the activations behind the basis in ``fit_dir`` (0 without one); a
+    subset basis counts the fit it was taken from."""
+    if fit_dir is None:
+        return 0
+    fit, derived = fit_dir / "fit.json", fit_dir / "basis.json"
+    if not fit.is_file() and derived.is_file() and "of" in json.loads(derived.read_text()):
+        fit = Path(json.loads(derived.read_text())["of"]) / "fit.json"
+    if not fit.is_file():
+        return 0
+    data = json.loads(fit.read_text())
+    if "episodes_requested" in data:
+        return int(data["episodes_requested"])
+    # fit.json files written before the count was recorded: the episodes kept plus those dropped
+    return int(data.get("episodes_kept", 0)) + int(data.get("unstable_episodes", 0)) + int(
+        data.get("filtered_episodes", 0)
+    )
 
 
 def _play_dir(config: Any) -> Path | None:
@@ -103,14 +134,19 @@ def eval_row(
         "variant": variant_of(run_dir),
         "trained_on": config.env_id,
         "samples_total": samples,
+        "recording_episodes": recording_episodes(fit_dir),
         "wall_clock_h_total": None if clock is None else round(clock / 3600, 2),
         "eval_env": result.env_id,
         "episodes": len(result.episodes),
         "unstable_episodes": result.unstable_episodes,
+        "distinct_episodes": result.distinct_episodes,
         "success_any": round(result.success_any, 4),
         "success_final": round(result.success_final, 4),
         "distance_m": round(result.mean_distance, 3),
         "return": round(result.mean_return, 2),
+        "success_any_stable": round(result.success_any_stable, 4),
+        "success_final_stable": round(result.success_final_stable, 4),
+        "distance_m_stable": round(result.mean_distance_stable, 3),
     }
 
 
@@ -146,7 +182,15 @@ def table_cells(
     firsts = list(by_run.values())
     if order is not None:
         firsts.sort(key=order)
-    head = ["seed", "method", "trained on", "samples", "hours", *[task_for_env(e).name for e in envs]]
+    head = [
+        "seed",
+        "method",
+        "trained on",
+        "samples",
+        "recording episodes",
+        "hours",
+        *[task_for_env(e).name for e in envs],
+    ]
     lines = [head]
     for first in firsts:
         key = (first["seed"], name(first), first["trained_on"])
@@ -158,6 +202,7 @@ def table_cells(
                 key[1],
                 task_for_env(first["trained_on"]).name,
                 f"{first['samples_total']:,}",
+                f"{first.get('recording_episodes') or 0:,}",
                 "-" if hours is None else f"{hours:.2f}",
                 *[f"{by_env[e]:.3f}" if e in by_env else "-" for e in envs],
             ]
@@ -199,8 +244,7 @@ def record_experiment(
     an ablation's under ``ablations``, the recipe's own under ``command``)."""
     from datetime import UTC, datetime
 
-    from sar.report.collect import EXPERIMENT_FILE
-    from sar.train import write_json_atomically
+    from sar.files import write_json_atomically
 
     path = root / EXPERIMENT_FILE
     old = json.loads(path.read_text()) if path.is_file() else {}

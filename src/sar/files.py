@@ -1,0 +1,87 @@
+"""Small-file I/O shared by the whole package: atomic JSON writes and the CSV tables runs append to.
+
+One writer and one reader, so that every file a run or a sweep leaves behind is either complete or absent
+(a kill between the write and the rename leaves the old file), and every table is read the same way.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any, TextIO
+
+
+def write_text_atomically(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file and a rename: a kill leaves the old file or none."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
+def write_json_atomically(path: Path, data: Any, indent: int | None = None) -> Path:
+    """:func:`write_text_atomically` of ``data`` as JSON."""
+    return write_text_atomically(path, json.dumps(data, indent=indent))
+
+
+def read_json(path: Path) -> Any:
+    """The JSON in ``path`` (which must exist)."""
+    return json.loads(Path(path).read_text())
+
+
+def read_table(path: Path) -> list[dict[str, str]]:
+    """The rows of a CSV table (metrics.csv, evals.csv, ...) as dicts; ``[]`` when the file does not exist.
+
+    A last line cut short (a writer killed mid-row) is left out: it has fewer cells than the header.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            return []
+        return [dict(zip(header, row, strict=True)) for row in reader if len(row) == len(header)]
+
+
+def last_row(path: Path) -> dict[str, str]:
+    """The last complete row of a table (``{}`` when there is none)."""
+    rows = read_table(path)
+    return rows[-1] if rows else {}
+
+
+def open_table(path: Path, columns: tuple[str, ...]) -> tuple[TextIO, csv.DictWriter]:
+    """Open a table for appending rows (the caller closes the handle); a file from an older version keeps
+    its own header, and values for columns it lacks are left out of its rows."""
+    path = Path(path)
+    new = not path.is_file() or path.stat().st_size == 0
+    header = list(columns)
+    if not new:
+        with path.open(newline="") as f:
+            header = next(csv.reader(f))
+    handle = open(path, "a", newline="")
+    writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
+    if new:
+        writer.writeheader()
+    return handle, writer
+
+
+def drop_rows_after(path: Path, step: int) -> None:
+    """Rows whose ``step`` (first column) is past ``step``: a resume repeats those samples."""
+    path = Path(path)
+    if not path.is_file():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    kept = lines[:1]
+    for line in lines[1:]:
+        try:
+            if line.strip() and float(line.split(",")[0]) <= step:
+                kept.append(line)
+        except ValueError:  # a row cut short by a kill
+            continue
+    if len(kept) != len(lines):
+        write_text_atomically(path, "".join(kept))

@@ -1,0 +1,277 @@
+"""A run directory on disk: checkpoints, the run's own basis, its tables, its lock, its clock.
+
+Layout (written by :func:`sar.train.train`): ``config.yaml``; ``checkpoint/`` (model with its optimisers
+and step counter, normaliser, replay buffer, RNG states, ``state.json`` last); ``synergies.npz`` (SAR-RL:
+the copy of the basis the run trains and is scored on); ``metrics.csv``, ``evals.csv``,
+``contributions.csv``; ``tb/``; and, when finished, ``final/`` and ``done.json``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import functools
+import hashlib
+import json
+import os
+import pickle
+import random
+import shutil
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sar.errors import RunBusy
+from sar.files import drop_rows_after, read_table
+
+if TYPE_CHECKING:
+    from sar.agents import Agent
+    from sar.runconfig import TrainConfig
+
+METRICS_COLUMNS = ("step", "episodes", "train/return", "train/success_any", "train/sps", "time/train_s")
+EVAL_COLUMNS = (
+    "step",
+    "time/train_s",
+    "eval/success_any",
+    "eval/success_final",
+    "eval/return",
+    "eval/distance_m",
+    "eval/episodes",
+    "eval/unstable_episodes",
+)
+CONTRIBUTIONS = "contributions.csv"
+"""SAR-RL runs with evaluations during training: per evaluation, each synergy's share of mean |a_N|."""
+TABLES = ("metrics.csv", "evals.csv", CONTRIBUTIONS)
+KEPT_BASIS = "synergies.npz"
+"""The basis a SAR-RL run trains and is scored on: its copy of ``config.synergies`` made at its start."""
+
+
+# ---------------------------------------------------------------------------------------------- the lock
+@contextmanager
+def exclusive(run_dir: Path) -> Iterator[None]:
+    """Refuse a second process on one run directory (an advisory lock; the OS drops it when one dies)."""
+    with open(Path(run_dir) / ".lock", "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunBusy(f"{run_dir} is being trained by another process; wait or stop it") from None
+        yield
+
+
+# ------------------------------------------------------------------------------------------ TensorBoard
+def has_tensorboard() -> bool:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def tensorboard_writer(run_dir: Path, purge_step: int | None = None) -> Any:
+    """A SummaryWriter on ``run_dir/tb``, or None when tensorboard is not installed."""
+    if not has_tensorboard():
+        return None
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(str(run_dir / "tb"), purge_step=purge_step)
+
+
+
+# ----------------------------------------------------------------------------------------------- the clock
+class Clock:
+    """Wall-clock seconds of a run summed over its resumes (kept in the checkpoint's state.json), and the
+    part of them spent on evaluations during training (which ``time/train_s`` leaves out)."""
+
+    def __init__(self, before: float = 0.0, eval_before: float = 0.0) -> None:
+        self.before = before
+        self.start = time.monotonic()
+        self.eval_s = eval_before
+
+    def elapsed(self) -> float:
+        return self.before + time.monotonic() - self.start
+
+    def training(self) -> float:
+        return self.elapsed() - self.eval_s
+
+    @classmethod
+    def resumed(cls, run_dir: Path) -> Clock:
+        """A clock that goes on from the last checkpoint's seconds (all, and those spent evaluating)."""
+        state = Path(run_dir) / "checkpoint" / "state.json"
+        if not state.is_file():
+            return cls()
+        data = json.loads(state.read_text())
+        return cls(_elapsed_before(run_dir, data), float(data.get("eval_s", 0.0)))
+
+
+def _elapsed_before(run_dir: Path, state: dict[str, Any]) -> float:
+    """Seconds spent before the last checkpoint; for checkpoints without the field, estimated from the last
+    metrics row (its steps/s covers one process from step 0, which is what such runs had)."""
+    if "elapsed_s" in state:
+        return float(state["elapsed_s"])
+    rows = read_table(Path(run_dir) / "metrics.csv")
+    if not rows:
+        return 0.0
+    step, sps = float(rows[-1]["step"]), float(rows[-1]["train/sps"])
+    return min(step, state["num_timesteps"]) / sps if sps > 0 else 0.0
+
+
+# -------------------------------------------------------------------------------------------- the records
+def discard_records(run_dir: Path) -> None:
+    """A start from scratch in a directory whose earlier attempt died before its first checkpoint: that
+    attempt's rows and TensorBoard events describe a policy that no longer exists."""
+    for table in TABLES:
+        (run_dir / table).unlink(missing_ok=True)
+    if (run_dir / "tb").is_dir():
+        shutil.rmtree(run_dir / "tb")
+
+
+def drop_records_after(run_dir: Path, step: int) -> None:
+    """The table rows written after the checkpoint a resume starts from (the run repeats those samples)."""
+    for table in TABLES:
+        drop_rows_after(run_dir / table, step)
+
+
+# ------------------------------------------------------------------------------------------- RNG states
+def rng_state(agent: Agent) -> dict[str, Any]:
+    """The torch, numpy, python and action-space RNG states of a training agent."""
+    import torch
+
+    venv = agent.model.get_env()
+    spaces = [agent.model.action_space, *[env.action_space for env in venv.unwrapped.envs]]
+    return {
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+        "numpy": np.random.get_state(),  # noqa: NPY002 (SB3 and gymnasium may draw from it)
+        "python": random.getstate(),
+        "action_spaces": [space.np_random.bit_generator.state for space in spaces],
+    }
+
+
+def restore_rng_state(agent: Agent, path: Path) -> None:
+    """Put back what :func:`rng_state` saved (checkpoints written before RNG saving have no file)."""
+    if not path.is_file():
+        return
+    import torch
+
+    with path.open("rb") as f:
+        state = pickle.load(f)  # our own file, written by save_checkpoint
+    torch.set_rng_state(state["torch"])
+    if state.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+    np.random.set_state(state["numpy"])  # noqa: NPY002
+    random.setstate(state["python"])
+    venv = agent.model.get_env()
+    spaces = [agent.model.action_space, *[env.action_space for env in venv.unwrapped.envs]]
+    for space, saved in zip(spaces, state["action_spaces"], strict=True):
+        space.np_random.bit_generator.state = saved
+
+
+# ------------------------------------------------------------------------------------------ checkpoints
+def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig, clock: Clock | None = None) -> None:
+    """Write the checkpoint atomically: into checkpoint.tmp, then swap it in."""
+    tmp, final, old = run_dir / "checkpoint.tmp", run_dir / "checkpoint", run_dir / "checkpoint.old"
+    for stale in (tmp, old):
+        if stale.exists():
+            shutil.rmtree(stale)
+    agent.save(tmp, replay_buffer=config.keep_replay_buffer)
+    with (tmp / "rng.pkl").open("wb") as f:
+        pickle.dump(rng_state(agent), f)
+    # state.json last: a checkpoint directory holding it is complete.
+    state = {
+        "num_timesteps": int(agent.model.num_timesteps),
+        "elapsed_s": round(clock.elapsed(), 1) if clock else 0.0,
+        "eval_s": round(clock.eval_s, 3) if clock else 0.0,
+    }
+    (tmp / "state.json").write_text(json.dumps(state))
+    if final.exists():
+        final.rename(old)
+    tmp.rename(final)
+    if old.exists():
+        shutil.rmtree(old)
+
+
+def save_final(run_dir: Path, agent: Agent, config: TrainConfig) -> None:
+    """``final/``: the model and normaliser, and the replay buffer hard-linked from the checkpoint just
+    written at the same step (pickling a 300k-transition buffer again costs seconds and 0.5 GB of disk)."""
+    final = run_dir / "final"
+    agent.save(final, replay_buffer=False)
+    # Safe because checkpoints are never written in place (save_checkpoint builds checkpoint.tmp and renames
+    # it): the linked file is not changed after this.
+    if not config.keep_replay_buffer:
+        return
+    source, target = run_dir / "checkpoint" / "replay_buffer.pkl", final / "replay_buffer.pkl"
+    target.unlink(missing_ok=True)
+    try:
+        os.link(source, target)
+    except OSError:  # a file system without hard links
+        shutil.copy2(source, target)
+
+
+def recover_checkpoint(run_dir: Path) -> None:
+    """After a kill between the two renames of :func:`save_checkpoint`, put the newest complete one back."""
+    final = run_dir / "checkpoint"
+    if final.exists():
+        return
+    for candidate in (run_dir / "checkpoint.tmp", run_dir / "checkpoint.old"):
+        if (candidate / "state.json").is_file():
+            candidate.rename(final)
+            return
+
+
+def checkpoint_step(run_dir: Path) -> int | None:
+    """Samples done at the last checkpoint of ``run_dir``, or None."""
+    state = Path(run_dir) / "checkpoint" / "state.json"
+    return int(json.loads(state.read_text())["num_timesteps"]) if state.is_file() else None
+
+
+# ------------------------------------------------------------------------- what a result scored (item 7)
+def _sha256(*paths: Path) -> str:
+    """SHA-256 of one file, or of the files' hashes in order."""
+    hashes = []
+    for path in paths:
+        stat = os.stat(path)
+        hashes.append(_file_sha256(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size))
+    return hashes[0] if len(hashes) == 1 else hashlib.sha256("".join(hashes).encode()).hexdigest()
+
+
+@functools.lru_cache(maxsize=256)
+def _file_sha256(path: str, _mtime_ns: int, _size: int) -> str:
+    """A file's SHA-256, cached per (path, mtime, size): schedulers ask often whether results are current."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def policy_fingerprint(run_dir: Path, which: str = "final") -> dict[str, Any]:
+    """What identifies the policy a result scores: its step, a hash of its saved weights and normaliser,
+    and (SAR-RL) a hash of the run's basis. A retrained or refitted run gets new hashes, so results of the
+    old one are seen to be stale (:func:`scored_matches`)."""
+    run_dir = Path(run_dir)
+    saved = run_dir / which
+    state = saved / "state.json" if which == "checkpoint" else run_dir / "done.json"
+    step = int(json.loads(state.read_text())["num_timesteps"]) if state.is_file() else None
+    kept = run_dir / KEPT_BASIS
+    return {
+        "which": which,
+        "step": step,
+        "policy_sha256": _sha256(saved / "model.zip", saved / "obs_norm.npz"),
+        "basis_sha256": _sha256(kept) if kept.is_file() else None,
+    }
+
+
+def scored_matches(scored: dict[str, Any] | None, run_dir: Path, which: str = "final") -> bool:
+    """Whether a result's ``scored`` record names the policy now saved in ``run_dir`` (False for results
+    that carry none: they predate the record, and nothing ties them to a policy)."""
+    if not scored:
+        return False
+    try:
+        now = policy_fingerprint(run_dir, which)
+    except OSError:
+        return False
+    keys = ("step", "policy_sha256", "basis_sha256")
+    return all(scored.get(k) == now[k] for k in keys)
