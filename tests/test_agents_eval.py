@@ -92,9 +92,11 @@ def test_evaluate_reorient_records_success_both_ways_and_is_seeded(tmp_path):
 
 @pytest.mark.myosuite
 def test_evaluate_counts_unstable_episodes_and_keeps_them_out_of_rates():
-    result = evaluate("random", "myoHandReorientOOD-v0", episodes=100, seed=0)
+    # seed 0's episode 130 makes the simulation unstable (3 of its first 400 random episodes do)
+    result = evaluate("random", "myoHandReorientOOD-v0", episodes=140, seed=0)
     assert result.unstable_episodes >= 1
-    assert len(result.stable) == 100 - result.unstable_episodes
+    assert len(result.stable) == 140 - result.unstable_episodes
+    assert result.success_any <= result.success_any_stable  # counted as failures, or left out
     assert result.summary()["eval/unstable_episodes"] == result.unstable_episodes
 
 

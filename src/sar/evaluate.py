@@ -15,6 +15,7 @@ from one pose) a deterministic policy repeats one episode, and N episodes measur
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -168,6 +169,13 @@ class EvalResult:
         )
 
 
+def episode_seed(seed: int, index: int) -> int:
+    """The reset seed of episode ``index`` of the evaluation set ``seed``: the index-th child of
+    ``numpy.random.SeedSequence(seed)`` (:mod:`sar.seeding`), independent of the episodes before it."""
+    child = np.random.SeedSequence(seed, spawn_key=(int(index),))
+    return int(child.generate_state(1, np.uint32)[0])
+
+
 def _walk_direction(env: gym.Env) -> np.ndarray:
     base = env.unwrapped
     direction = np.array([getattr(base, "target_x_vel", 0.0), getattr(base, "target_y_vel", 1.0)], float)
@@ -192,6 +200,7 @@ def evaluate(
     deterministic: bool = True,
     *,
     progress: bool = False,
+    indices: Sequence[int] | None = None,
 ) -> EvalResult:
     """Run ``episodes`` episodes of a fixed ``policy`` on ``env`` and record each.
 
@@ -200,8 +209,11 @@ def evaluate(
             must be inside the callable: see ``sar.agents.Agent.policy``).
         env: an env (already wrapped as the policy expects), or an env id.
         episodes: number of episodes.
-        seed: seeds the first reset; later resets continue the env's RNG, so a seed fixes the episode set.
+        seed: fixes the episode set: episode k starts from ``reset(seed=episode_seed(seed, k))``, so each
+            episode is fixed by its index alone (the first n of a larger set are the n-episode set, and
+            the episodes can be split across processes: :func:`sar.runs.evaluate_run`).
         deterministic: passed to a model's ``predict``.
+        indices: evaluate only these episodes of the set (default: ``range(episodes)``).
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise SarError(f"episodes must be a positive integer; got {episodes!r}")
@@ -212,9 +224,8 @@ def evaluate(
         walking = task.metric == Metric.DISTANCE
         direction = _walk_direction(env) if walking else None
         records = []
-        for episode in tqdm(
-            range(episodes), desc=f"eval {name}", unit="ep", disable=not progress, leave=False
-        ):
+        chosen = range(episodes) if indices is None else indices
+        for episode in tqdm(chosen, desc=f"eval {name}", unit="ep", disable=not progress, leave=False):
             seen = {"solved_any": False, "start": None}
 
             def on_reset(seen: dict = seen) -> None:
@@ -225,7 +236,7 @@ def evaluate(
                 return True
 
             outcome = run_episode(
-                env, act, seed=seed if episode == 0 else None, on_step=on_step, on_reset=on_reset
+                env, act, seed=episode_seed(seed, episode), on_step=on_step, on_reset=on_reset
             )
             walked = walking and not outcome.unstable
             records.append(

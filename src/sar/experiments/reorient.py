@@ -50,6 +50,23 @@ REORIENT = Recipe(
                 "RL+Curr: 1 h 56 min)"
             ),
         ),
+        "paper-samples": Budget(
+            play=1_000_000,
+            train=2_000_000,
+            transfer=100_000,
+            agent=QUICK_AGENT,
+            curve_every=50_000,
+            activation_episodes=1000,
+            eval_episodes=500,
+            checkpoint_every=50_000,
+            why=(
+                "the paper's sample budgets (play 1M, SAR-RL and RL+Curr 2M each, RL-E2E 3M) with the quick "
+                "agent (4 envs, 0.25 updates per sample): a quarter of the paper's updates per sample, so "
+                "about 9 h of wall-clock on two cores at ~140 samples/s per core instead of ~29 h per "
+                "method. The first test of the headline (SAR-RL > 70% vs < 20% on Reorient100) at its own "
+                "sample budget; few-shot on the real objects as at quick (100k)"
+            ),
+        ),
         "paper": Budget(
             play=1_000_000,
             train=2_000_000,

@@ -20,7 +20,7 @@ import signal
 import socket
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -268,12 +268,14 @@ class Outcome:
         return "waiting" if phase.key in self.waiting else "pending"
 
 
-def critical_path_order(phases: Sequence[Phase]) -> list[Phase]:
+def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | None = None) -> list[Phase]:
     """``phases`` in the order a free slot should take them when several are ready: bookkeeping phases
     (no samples of their own: synergy fits, evaluations) first, being short and what others wait on or
     what a user waits for; then training phases by their critical path, the samples left in them plus the
     longest chain of training that waits on them, longest first (ties keep the plan's order). List order
     alone ran a recipe's 600k-sample RL-E2E transfer run last, after the 300k SAR-RL runs queued before it.
+    ``priority`` (lower first; default 0) ranks groups of phases before that: a sweep's entries in file
+    order (``order: file``), so that a campaign's items finish one after another.
     """
     keys = {p.key for p in phases}
     waiting: dict[Any, list[Phase]] = {p.key: [] for p in phases}
@@ -289,7 +291,8 @@ def critical_path_order(phases: Sequence[Phase]) -> list[Phase]:
             chain[phase.key] = rest + max((length(p) for p in waiting[phase.key]), default=0)
         return chain[phase.key]
 
-    return sorted(phases, key=lambda p: (p.steps > 0, -length(p)))
+    rank = priority or {}
+    return sorted(phases, key=lambda p: (p.steps > 0, rank.get(p.key, 0), -length(p)))
 
 
 def schedule(
@@ -303,6 +306,7 @@ def schedule(
     show_bar: bool = True,
     busy_wait_s: float = BUSY_WAIT_S,
     on_event: Callable[[str, Phase, Outcome], None] | None = None,
+    priority: Mapping[Any, int] | None = None,
 ) -> Outcome:
     """Run ``phases`` on ``backend`` in dependency order and report what happened.
 
@@ -320,7 +324,7 @@ def schedule(
     keys = {p.key for p in phases}
     finished = {p.key for p in phases if p.done()}
     skipped = [p for p in phases if p.key in finished]
-    pending = critical_path_order([p for p in phases if p.key not in finished])
+    pending = critical_path_order([p for p in phases if p.key not in finished], priority)
     submitted: dict[Any, Phase] = {}
     outcome = Outcome(done=[], skipped=skipped, failed=[], blocked=[])
     failed_keys: set[Any] = set()

@@ -21,6 +21,7 @@ import yaml
 from sar.errors import RunBusy, SarError
 from sar.experiments.phases import Phase, TrainPhase
 from sar.experiments.scheduler import Outcome, read_attempts, schedule
+from sar.files import last_row
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
     Resources,
@@ -35,6 +36,18 @@ from sar.sweep.spec import (
 from sar.train import RunInterrupted
 
 __all__ = ["SpecError", "Sweep", "SweepSpec", "load_spec", "parse_grid", "parse_spec"]
+
+
+ASSUMED_SPS = 120.0
+"""Samples/s of one training run on one core before any run of the sweep has measured its own: the quick
+agent (4 envs, 0.25 updates per sample) on the hand and the legs on this project's 2-core machines."""
+
+
+def _measured_sps(phase: TrainPhase) -> float | None:
+    try:
+        return float(last_row(Path(phase.run_dir) / "metrics.csv").get("train/sps", "")) or None
+    except ValueError:
+        return None
 
 
 @dataclass
@@ -62,6 +75,37 @@ class Sweep:
         started = isinstance(phase, TrainPhase) and checkpoint_step(phase.run_dir) is not None
         return "resume" if started else "todo"
 
+    def priority(self) -> dict[Any, int] | None:
+        """For ``order: file``: each phase's rank, the index of the first entry that planned it."""
+        if self.spec.order != "file":
+            return None
+        index = {id(run): i for i, run in enumerate(self.spec.runs)}
+        return {key: index[id(run)] for key, run in self.owner.items()}
+
+    def estimate(self) -> tuple[float, int, str]:
+        """Core-hours of training left, samples left, and where the speed came from: the samples/s
+        measured by this sweep's own runs (their last metrics row; by env, else over all of them), else
+        :data:`ASSUMED_SPS`. Evaluations, recordings and fits are not counted."""
+        measured: dict[str, list[float]] = {}
+        for phase in self.phases:
+            if isinstance(phase, TrainPhase):
+                sps = _measured_sps(phase)
+                if sps:
+                    measured.setdefault(phase.config.env_id, []).append(sps)
+        everything = [v for values in measured.values() for v in values]
+        seconds, left = 0.0, 0
+        for phase in self.phases:
+            if isinstance(phase, TrainPhase) and not phase.done():
+                rest = max(0, phase.steps - phase.steps_done())
+                speeds = measured.get(phase.config.env_id) or everything or [ASSUMED_SPS]
+                seconds += rest / (sum(speeds) / len(speeds))
+                left += rest
+        source = (
+            f"measured by {len(everything)} of its runs" if everything
+            else f"assumed {ASSUMED_SPS} samples/s per core"
+        )
+        return seconds / 3600, left, source
+
     def default_jobs(self) -> int:
         """Local runs at once: this machine's CPUs over the CPUs one training run asks for."""
         per = max(r.cpus for r in self.resources.values())
@@ -77,6 +121,8 @@ class Sweep:
             f"({len(train)} training runs, {sum(p.steps for p in train):,} samples) under {self.spec.out}; "
             f"{done} done"
         ]
+        hours, left, source = self.estimate()
+        lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours ({source})")
         for phase in self.phases:
             res = self.resources[phase.key]
             needs = [self.label(_Key(n)) for n in phase.needs]
@@ -221,6 +267,7 @@ def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str) -> Outcome:
             label=sweep.label,
             retries=sweep.spec.retries,
             poll_s=poll_s,
+            priority=sweep.priority(),
         )
     except RunInterrupted as stopped:
         sweep.write_status(getattr(stopped, "outcome", None), name)

@@ -37,7 +37,10 @@ from sar.experiments import RECIPES, get_recipe, parse_methods, plan
 from sar.experiments.ablations import ABLATIONS, plan_ablation
 from sar.experiments.phases import Phase, TrainPhase
 
-TOP_KEYS = ("name", "out", "preset", "seeds", "resources", "retries", "runs")
+TOP_KEYS = ("name", "out", "preset", "seeds", "resources", "retries", "order", "runs")
+ORDERS = ("critical-path", "file")
+"""How free slots pick among ready training phases: the longest chain of samples left first, or the entries
+in file order (each entry's by critical path): a campaign whose items should land one after another."""
 RUN_KEYS = ("experiment", "preset", "seeds", "resources")
 RECIPE_KEYS = ("methods", "transfer")
 """What a recipe (``reorient``, ``locomotion``) takes besides :data:`RUN_KEYS`."""
@@ -90,6 +93,8 @@ class SweepSpec:
     out: Path
     runs: tuple[RunSpec, ...]
     retries: int = 2
+    order: str = "critical-path"
+    """:data:`ORDERS`: ``file`` prefers the training phases of earlier entries when several are ready."""
 
     @property
     def state_dir(self) -> Path:
@@ -111,7 +116,8 @@ class SweepSpec:
                 values = run.grid or ABLATIONS[run.experiment].values
                 entry[GRIDS[run.experiment]] = list(values)
             runs.append(entry)
-        return {"name": self.name, "out": str(self.out), "retries": self.retries, "runs": runs}
+        return {"name": self.name, "out": str(self.out), "retries": self.retries, "order": self.order,
+                "runs": runs}  # fmt: skip
 
 
 class SpecError(SarError):
@@ -232,13 +238,16 @@ def parse_spec(data: Any, *, source: str = "spec", out: Path | None = None) -> S
     retries = data.get("retries", 2)
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise SpecError(f"{source}: retries must be an integer >= 0; got {retries!r}")
+    order = data.get("order", "critical-path")
+    if order not in ORDERS:
+        raise SpecError(f"{source}: order must be one of {', '.join(ORDERS)}; got {order!r}")
     if out is None:
         given = data.get("out", "runs")
         if not isinstance(given, str) or not given.strip():
             raise SpecError(f"{source}: out must be a folder path; got {given!r}")
         out = Path(given)
     root = out.expanduser()
-    return SweepSpec(name=name, out=root, runs=parsed, retries=retries)
+    return SweepSpec(name=name, out=root, runs=parsed, retries=retries, order=order)
 
 
 def load_spec(

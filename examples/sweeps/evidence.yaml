@@ -1,0 +1,44 @@
+# The evidence campaign (issue 18): every run behind docs/results.md's claims table, in the order the items
+# land. Results live outside the work tree, in ~/sar-results (docs/results.md), so a fresh checkout keeps them.
+#   sar sweep examples/sweeps/evidence.yaml --dry-run     # what is done, what resumes, core-hours left
+#   nohup sar sweep examples/sweeps/evidence.yaml --jobs 2 > ~/sar-results/evidence.log 2>&1 &
+#   kill -INT <pid>                                        # stops cleanly: running phases checkpoint
+# Presets are never changed mid-campaign (rerun what used an old one). All runs are SAC as the presets ship
+# it. Estimated cost (the quick agent at ~120 samples/s per core, evaluations extra): item 1 ~3.5, item 2
+# ~12, item 3 ~18, item 4 ~14 core-hours; about 48 core-hours in all.
+name: evidence
+out: ~/sar-results
+order: file                     # items in the order below: each lands before the next takes a free core
+resources: {cpus: 1, gpus: 0}
+retries: 3
+runs:
+  # 1. the first MyoLegs numbers: metres walked on flat ground, zero-shot on rough terrain
+  - experiment: locomotion
+    preset: quick
+    seeds: [0]
+    methods: [sar, e2e, curr]
+    transfer: false
+  # 2. MyoHand at quick, three seeds: Reorient100, zero-shot ID / OOD / real objects, few-shot real objects
+  - experiment: reorient
+    preset: quick
+    seeds: [0, 1, 2]
+    methods: [sar, e2e, curr]
+  # 3. the paper's sample budgets with the quick agent (a quarter of the paper's updates per sample)
+  - experiment: reorient
+    preset: paper-samples
+    seeds: [0]
+    methods: [sar, e2e, curr]
+    transfer: false
+  # 4. the ablations that test our own claims: our decoding against the tutorial's; SAR against random
+  - experiment: reorient-decoding
+    preset: quick
+    seeds: [0, 1, 2]
+  - experiment: reorient-random
+    preset: quick
+    seeds: [0, 1, 2]
+  - experiment: reorient-phi
+    preset: quick
+    seeds: [0, 1, 2]
+    phi: [0.0, 1.0]
+  # 5. and 6. the legs beyond item 1 (seeds 1, 2 at quick, or a medium budget, then the four transfer
+  # terrains) are added here once item 1 says which
