@@ -199,9 +199,10 @@ def test_run_dry_run_prints_the_plan(tmp_path):
         "run", "locomotion", "--preset", "quick", "--seeds", "0,1", "--out", str(tmp_path), "--dry-run"
     )
     assert result.returncode == 0, result.stderr
-    # per seed: play, synergies, 3 runs and their evals, 3 terrains x 3 methods and their evals
-    assert result.stdout.count("[todo  ]") == 2 * (2 + 3 * 2 + 9 * 2)
+    # per seed: play, synergies, 3 runs and their evals, 4 transfer envs x 3 methods and their evals
+    assert result.stdout.count("[todo  ]") == 2 * (2 + 3 * 2 + 12 * 2)
     assert "seed1/transfer/myoLegStairTerrainWalk-v0/sar" in result.stdout
+    assert "seed1/transfer/sarLegWalkDiagonal-v0/e2e" in result.stdout
     assert not any(tmp_path.iterdir())
 
 

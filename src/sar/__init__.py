@@ -2,10 +2,11 @@
 
 Fit muscle synergies on activations recorded from a "play" policy (:class:`SynergyBasis`), then let RL act
 in synergy space (:class:`SynergyActionWrapper`). Importing ``sar`` does one thing beyond defining names: it
-registers gymnasium ids, the RealWorldObjs (:mod:`sar.realobjs`) and the Shadow Hand's capsule and cylinder
-tasks (:mod:`sar.robots`); nothing is loaded until an env is made.
+registers gymnasium ids, the RealWorldObjs (:mod:`sar.realobjs`), the Shadow Hand's capsule and cylinder
+tasks (:mod:`sar.robots`) and the diagonal walk (:mod:`sar.legs`); nothing is loaded until an env is made.
 """
 
+from sar import legs as _legs
 from sar import realobjs as _realobjs
 from sar import robots as _robots
 from sar.activations import ActivationSet, Probe, probe_for, record_activations
@@ -15,6 +16,7 @@ from sar.wrappers import SynergyActionWrapper, blend
 
 _realobjs.register()
 _robots.register()
+_legs.register()
 
 __version__ = "0.1.0"
 

@@ -432,11 +432,17 @@ def eval_(
         list[str] | None, typer.Option("--env", help="env id or short name (repeatable; default: the run's)")
     ] = None,
     episodes: Annotated[int, typer.Option(min=1)] = 100,
-    seed: Annotated[int, typer.Option(help="seed of the first reset (fixes the episode set)")] = 0,
+    seed: Annotated[int, typer.Option(help="fixes the episode set (episode k: reset seed from child k)")] = 0,
     checkpoint: Annotated[bool, typer.Option(help="evaluate the latest checkpoint, not final/")] = False,
     stochastic: Annotated[bool, typer.Option(help="sample actions instead of the policy's mean")] = False,
+    workers: Annotated[
+        int | None,
+        typer.Option(min=1, help="processes, one core each (default: every core this process may use)"),
+    ] = None,
 ) -> None:
-    """Evaluate a run's policy (with its saved normaliser and action wrapper); JSON to RUN/eval/<env>.json."""
+    """Evaluate a run's policy (with its saved normaliser and action wrapper); JSON to RUN/eval/<env>.json.
+    A deterministic policy's episodes are split across --workers processes with the records of one."""
+    from sar.evalpool import available_cores
     from sar.runs import Run, evaluate_run
 
     opened_run = Run.open(run)
@@ -449,6 +455,7 @@ def eval_(
             which="checkpoint" if checkpoint else "final",
             deterministic=not stochastic,
             progress=sys.stderr.isatty(),
+            workers=workers or len(available_cores()),
         )
         summary = ", ".join(f"{k.removeprefix('eval/')} {v:.4g}" for k, v in result.summary().items())
         _echo(f"{result.env_id}: {summary}")

@@ -187,6 +187,12 @@ def _solved(info: dict[str, Any]) -> bool:
     return bool(np.asarray(info.get("solved", False)).item())
 
 
+def walked_distance(env: gym.Env, start: np.ndarray) -> float:
+    """Metres the whole-body centre of mass moved from ``start`` (its ground-plane position at the reset)
+    along the env's target direction (``target_x_vel``, ``target_y_vel``; +y for myoLegWalk-v0)."""
+    return float((_com_xy(env) - start) @ _walk_direction(env))
+
+
 def _com_xy(env: gym.Env) -> np.ndarray:
     """Whole-body centre of mass in the ground plane (MuJoCo's ``subtree_com`` of the world body)."""
     return np.array(env.unwrapped.data.subtree_com[0][:2], dtype=np.float64)
@@ -222,7 +228,6 @@ def evaluate(
         task = task_for_env(name)
         act = resolve_policy(policy, env, seed=seed, deterministic=deterministic)
         walking = task.metric == Metric.DISTANCE
-        direction = _walk_direction(env) if walking else None
         records = []
         chosen = range(episodes) if indices is None else indices
         for episode in tqdm(chosen, desc=f"eval {name}", unit="ep", disable=not progress, leave=False):
@@ -245,7 +250,7 @@ def evaluate(
                     length=outcome.length,
                     solved_any=bool(seen["solved_any"]),
                     solved_final=_solved(outcome.last_info),
-                    distance=float((_com_xy(env) - seen["start"]) @ direction) if walked else 0.0,
+                    distance=walked_distance(env, seen["start"]) if walked else 0.0,
                     unstable=outcome.unstable,
                 )
             )

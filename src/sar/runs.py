@@ -119,8 +119,12 @@ def evaluate_run(
     progress: bool = False,
     output: str | Path | None = None,
     phi: float | None = None,
+    workers: int = 1,
 ) -> EvalResult:
     """Evaluate a run's saved policy on ``env_id`` (default: its training env) and save the JSON.
+
+    With ``workers`` > 1 a deterministic policy's episodes are split across that many processes, one core
+    each (:mod:`sar.evalpool`), with the same records as one process.
 
     The result goes to ``run/eval/<env_id>.json`` (``<env_id>.checkpoint.json`` for the checkpoint, or
     ``output``), and its summary to the run's TensorBoard
@@ -129,12 +133,19 @@ def evaluate_run(
     run = run if isinstance(run, Run) else Run.open(run)
     env_id = env_id or run.config.env_id
     scored = run.fingerprint(which)
-    policy = run.policy(which, deterministic)
-    env = run.make_env(env_id, phi=phi)
-    try:
-        result = evaluate(policy, env, episodes, seed, deterministic, progress=progress)
-    finally:
-        env.close()
+    if workers > 1 and deterministic and episodes > 1:
+        from sar.evalpool import evaluate_in_workers
+
+        result = evaluate_in_workers(
+            run.path, env_id, episodes, seed, workers=workers, which=which, phi=phi, progress=progress
+        )
+    else:
+        policy = run.policy(which, deterministic)
+        env = run.make_env(env_id, phi=phi)
+        try:
+            result = evaluate(policy, env, episodes, seed, deterministic, progress=progress)
+        finally:
+            env.close()
     result = replace(result, scored={**scored, **({} if phi is None else {"phi": phi})})
     result.save(output or run.eval_path(env_id, which))
     if phi is None:  # a post hoc phi is not the run's own score

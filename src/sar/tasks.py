@@ -94,6 +94,13 @@ TASKS: dict[str, TaskSpec] = dict(
         ),
         _spec("walk-hilly", "myoLegHillyTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
         _spec("walk-stairs", "myoLegStairTerrainWalk-v0", Family.LEGS, Metric.DISTANCE, "transfer"),
+        _spec(
+            "walk-diagonal",
+            "sarLegWalkDiagonal-v0",
+            Family.LEGS,
+            Metric.DISTANCE,
+            "transfer: target velocity at 45 degrees (sar.legs)",
+        ),
         *(
             spec
             for name, env_id, description in _SHADOW

@@ -1,7 +1,8 @@
 """MyoLegs locomotion (paper, Sec. "SAR enables robust locomotion" and appendix tables).
 
 Play on myoLegWalk-v0, SAR (N = 20, phi = 1: synergies only), SAR-RL on myoLegWalk-v0, zero-shot on rough
-terrain, and few-shot transfer with the same SAR on the hilly, stair and rough terrains.
+terrain, and few-shot transfer with the same SAR on the hilly, stair and rough terrains and the diagonal walk
+(the paper's four transfer conditions; :mod:`sar.legs`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,12 @@ LOCOMOTION = Recipe(
     n_synergies=20,
     phi=1.0,
     zero_shot=("myoLegRoughTerrainWalk-v0",),
-    transfer_envs=("myoLegHillyTerrainWalk-v0", "myoLegStairTerrainWalk-v0", "myoLegRoughTerrainWalk-v0"),
+    transfer_envs=(
+        "myoLegHillyTerrainWalk-v0",
+        "myoLegStairTerrainWalk-v0",
+        "myoLegRoughTerrainWalk-v0",
+        "sarLegWalkDiagonal-v0",  # the paper's "directionality change environment" (sar.legs)
+    ),
     presets={
         # 10 falls of ~41 steps: ~400 frames, the fit needs 10 x N = 200 distinct
         "smoke": smoke_budget(transfer=600, activation_episodes=10, eval_episodes=1),

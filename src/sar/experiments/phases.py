@@ -263,12 +263,19 @@ class EvalPhase:
         return f"evaluate on {', '.join(self.env_ids)}{at}, {self.episodes} episodes each"
 
     def run(self) -> None:
+        from sar.evalpool import available_cores
         from sar.runs import evaluate_run
 
         for env_id in self.env_ids:
             if not self.current(env_id):
                 evaluate_run(
-                    self.run_dir, env_id, self.episodes, self.seed, output=self.output(env_id), phi=self.phi
+                    self.run_dir,
+                    env_id,
+                    self.episodes,
+                    self.seed,
+                    output=self.output(env_id),
+                    phi=self.phi,
+                    workers=len(available_cores()),  # every core the scheduler gave this phase
                 )
 
 
