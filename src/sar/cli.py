@@ -608,6 +608,19 @@ def report(
 
 
 @app.command()
+def claims(
+    results: Annotated[Path, typer.Argument(help="results folder: the --out of `sar run`, or docs/results")],
+) -> None:
+    """Print the paper's headline claims against what RESULTS measured, as a Markdown table: each with the
+    paper's numbers, ours with 95% intervals, seeds and budget, and a verdict by the rule printed under it
+    (docs/results.md)."""
+    from sar.report.claims import as_markdown, claims_table
+    from sar.report.collect import find_experiments
+
+    _echo(as_markdown(claims_table(find_experiments(results))).rstrip())
+
+
+@app.command()
 def video(
     run_dir: Annotated[Path, typer.Argument(help="a run directory (the --out of `sar train`)")],
     out: Annotated[Path, typer.Option("-o", "--out", help="video file, .mp4 (H.264) or .webm (VP9)")],

@@ -1,0 +1,420 @@
+"""The paper's headline claims against what a results folder measured, each with its interval and a verdict.
+
+The verdict follows the rule written at the top of docs/results.md, decided before the campaign's numbers:
+
+- *reproduced*: our intervals satisfy the claim as the paper states it (:class:`Claim`'s ``kind``: SAR-RL's
+  lower bound above a threshold and each baseline's upper bound below one; or SAR-RL's mean at least a
+  ratio times each baseline's; or SAR-RL's interval reaching the paper's SAR-RL value and each baseline's
+  reaching down to the paper's baseline value) and the direction holds;
+- *direction reproduced, size not*: the direction holds (below) but the stated size does not;
+- *not reproduced at this budget*: the direction's interval is undecided;
+- *contradicted*: the direction's interval says the baseline is better.
+
+The direction: with 2 or more seeds, rliable's probability that a SAR-RL run beats a baseline run (its 95%
+stratified bootstrap interval above 0.5, containing 0.5, or below 0.5); with one seed, the difference of
+the two policies' means over the evaluation episodes, which are the same episodes for every method of a
+seed, with a paired bootstrap interval over episodes (above 0, containing 0, below 0). Means over seeds
+(the interquartile mean of 3 values is not worth its name) come with a percentile bootstrap interval over
+seeds; one seed's mean with a bootstrap interval over its episodes. Unstable-simulation episodes count as
+failures that walked 0 m (:mod:`sar.evaluate`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sar.evaluate import EvalResult
+from sar.report.collect import Experiment, RunRecord
+from sar.report.stats import CONFIDENCE, REPS, Estimate, bootstrap_mean, probability_of_improvement
+
+NAMES = {"sar": "SAR-RL", "curr": "RL+Curr", "e2e": "RL-E2E"}
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One headline claim of the paper, and how to test it on one experiment folder."""
+
+    key: str
+    text: str
+    """The claim in words."""
+    paper: str
+    """The paper's numbers."""
+    recipe: str
+    cells: tuple[tuple[str, str], ...]
+    """(role, eval env) pairs whose scores are averaged per run: ('target', env) for the run trained on
+    the recipe's train env, ('transfer', env) for the run trained on that transfer env."""
+    metric: str
+    """success_final, success_any, distance_m or return."""
+    kind: str
+    """'threshold' (``sar_at_least`` / ``baselines_below``), 'ratio' (``ratio``) or 'values'
+    (``sar_value`` / ``baseline_value``)."""
+    baselines: tuple[str, ...] = ("e2e", "curr")
+    sar_at_least: float = 0.0
+    baselines_below: float = 0.0
+    ratio: float = 1.0
+    sar_value: float = 0.0
+    baseline_value: float = 0.0
+
+
+REORIENT_ZERO_SHOT = (("ID", "myoHandReorientID-v0"), ("OOD", "myoHandReorientOOD-v0"))
+LEG_TRANSFER = (
+    "myoLegHillyTerrainWalk-v0",
+    "myoLegStairTerrainWalk-v0",
+    "myoLegRoughTerrainWalk-v0",
+    "sarLegWalkDiagonal-v0",
+)
+CLAIMS: tuple[Claim, ...] = (
+    *(
+        Claim(
+            f"reorient100-{rule}",
+            f"Reorient100: SAR-RL above 70% success, both baselines below 20% (success at {where})",
+            "> 70% vs < 20%",
+            "reorient",
+            (("target", "myoHandReorient100-v0"),),
+            f"success_{rule}",
+            "threshold",
+            sar_at_least=0.70,
+            baselines_below=0.20,
+        )
+        for rule, where in (("final", "the final step"), ("any", "any step"))
+    ),
+    *(
+        Claim(
+            f"zero-shot-{name.lower()}",
+            f"Zero-shot on {name} objects: SAR-RL more than 3x each baseline (success at the final step)",
+            "> 3x",
+            "reorient",
+            (("target", env),),
+            "success_final",
+            "ratio",
+            ratio=3.0,
+        )
+        for name, env in REORIENT_ZERO_SHOT
+    ),
+    Claim(
+        "zero-shot-real",
+        "Zero-shot on real objects: SAR-RL more than 2x each baseline (our 8 substitute objects; final step)",
+        "> 2x",
+        "reorient",
+        (("target", "sarHandReorientRealObjs-v0"),),
+        "success_final",
+        "ratio",
+        ratio=2.0,
+    ),
+    Claim(
+        "legs-flat",
+        "MyoLegs on flat ground: SAR-RL walks 11.7 m, RL-E2E 0.8 m",
+        "11.7 m vs 0.8 m",
+        "locomotion",
+        (("target", "myoLegWalk-v0"),),
+        "distance_m",
+        "values",
+        baselines=("e2e",),
+        sar_value=11.7,
+        baseline_value=0.8,
+    ),
+    Claim(
+        "legs-rough",
+        "MyoLegs zero-shot on rough terrain: SAR-RL 2.3 m, RL-E2E 0.8 m",
+        "2.3 m vs 0.8 m",
+        "locomotion",
+        (("target", "myoLegRoughTerrainWalk-v0"),),
+        "distance_m",
+        "values",
+        baselines=("e2e",),
+        sar_value=2.3,
+        baseline_value=0.8,
+    ),
+    Claim(
+        "legs-transfer",
+        "MyoLegs transfer (hilly, stairs, rough, diagonal; mean over the four): SAR-RL ~8 m, RL-E2E ~0.5 m",
+        "~8 m vs ~0.5 m",
+        "locomotion",
+        tuple(("transfer", env) for env in LEG_TRANSFER),
+        "distance_m",
+        "values",
+        baselines=("e2e",),
+        sar_value=8.0,
+        baseline_value=0.5,
+    ),
+    Claim(
+        "humanoid",
+        "Humanoid: SAR-RL 3x RL-E2E's return at the same total samples (paper: 6104 at 1.25M, Humanoid-v2)",
+        "3x (6104)",
+        "humanoid",
+        (("target", "Humanoid-v5"),),
+        "return",
+        "ratio",
+        baselines=("e2e",),
+        ratio=3.0,
+    ),
+    Claim(
+        "shadow-transfer",
+        "Shadow Hand, egg play -> capsule and cylinder: SAR-RL ~2x RL-E2E (mean of the two; final step)",
+        "~2x",
+        "shadowhand-transfer",
+        (("target", "sarShadowCapsuleRotateDense-v0"), ("transfer", "sarShadowCylinderRotateDense-v0")),
+        "success_final",
+        "ratio",
+        baselines=("e2e",),
+        ratio=2.0,
+    ),
+    Claim(
+        "shadow-reorient",
+        "Shadow Hand Reorient100 analog: SAR-RL ~2x RL-E2E (the paper: ~2x faster learning; here final "
+        "success at the end of training)",
+        "~2x",
+        "shadowhand-reorient",
+        (("target", "sarShadowReorient100Dense-v0"),),
+        "success_final",
+        "ratio",
+        baselines=("e2e",),
+        ratio=2.0,
+    ),
+)
+
+
+# ------------------------------------------------------------------------------------------ the numbers
+def _episode_values(result: EvalResult, metric: str) -> np.ndarray:
+    """Per-episode scores, an unstable episode counting as a failure that walked 0 m."""
+    key = {"success_final": "solved_final", "success_any": "solved_any", "distance_m": "distance",
+           "return": "episode_return"}[metric]  # fmt: skip
+    zeroed = metric != "return"
+    return np.array([0.0 if zeroed and e.unstable else float(getattr(e, key)) for e in result.episodes])
+
+
+def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[np.ndarray]]:
+    """Per seed, the per-episode scores of ``method`` on each of the claim's cells (seeds missing a cell
+    are left out)."""
+    found: dict[int, list[np.ndarray]] = {}
+    for seed in experiment.seeds:
+        cells = []
+        for role, env in claim.cells:
+            run = _run_for(experiment.runs, seed, method, role, env)
+            if run is None or env not in run.evals:
+                break
+            cells.append(_episode_values(run.evals[env], claim.metric))
+        else:
+            found[seed] = cells
+    return found
+
+
+def _run_for(runs: Sequence[RunRecord], seed: int, method: str, role: str, env: str) -> RunRecord | None:
+    for run in runs:
+        if run.seed != seed or run.method != method or run.variant or run.role != role:
+            continue
+        if role == "transfer" and run.config.env_id != env:
+            continue
+        return run
+    return None
+
+
+def _mean_over_cells(cells: list[np.ndarray]) -> float:
+    return float(np.mean([c.mean() for c in cells]))
+
+
+def _episode_bootstrap(cells: list[np.ndarray], reps: int = REPS, seed: int = 0) -> Estimate:
+    """One policy's mean over its cells with a bootstrap interval over episodes (stratified by cell)."""
+    rng = np.random.default_rng(seed)
+    draws = np.mean([c[rng.integers(0, c.size, size=(reps, c.size))].mean(axis=1) for c in cells], axis=0)
+    alpha = (1 - CONFIDENCE) / 2
+    lo, hi = np.quantile(draws, [alpha, 1 - alpha])
+    return Estimate(_mean_over_cells(cells), float(lo), float(hi), 1)
+
+
+def _paired_difference(
+    a: list[np.ndarray], b: list[np.ndarray], reps: int = REPS, seed: int = 0
+) -> Estimate:
+    """Mean of SAR-RL minus a baseline over the same episodes (paired by index), bootstrap over episodes."""
+    rng = np.random.default_rng(seed)
+    diffs = [x - y for x, y in zip(a, b, strict=True)]
+    draws = np.mean([d[rng.integers(0, d.size, size=(reps, d.size))].mean(axis=1) for d in diffs], axis=0)
+    alpha = (1 - CONFIDENCE) / 2
+    lo, hi = np.quantile(draws, [alpha, 1 - alpha])
+    return Estimate(float(np.mean([d.mean() for d in diffs])), float(lo), float(hi), 1)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """SAR-RL against one baseline on one claim."""
+
+    baseline: str
+    estimate: Estimate
+    direction: Estimate
+    """P(SAR-RL run > baseline run) with 2+ seeds (neutral 0.5), else the paired mean difference (0)."""
+    per_seed: dict[int, float]
+
+    @property
+    def neutral(self) -> float:
+        return 0.5 if self.direction.n >= 2 else 0.0
+
+    @property
+    def sign(self) -> int:
+        """+1: SAR-RL better (interval above neutral), -1: worse (below), 0: undecided."""
+        if self.direction.lo > self.neutral:
+            return 1
+        if self.direction.hi < self.neutral:
+            return -1
+        return 0
+
+
+@dataclass(frozen=True)
+class ClaimRow:
+    """One claim on one experiment folder."""
+
+    claim: Claim
+    experiment: str
+    seeds: list[int]
+    sar: Estimate
+    sar_per_seed: dict[int, float]
+    comparisons: list[Comparison]
+    verdict: str
+
+    def cells(self) -> dict[str, str]:
+        """The row as text, for the page and for docs/results.md."""
+        digits = {"distance_m": 2, "return": 0}.get(self.claim.metric, 3)
+        per_seed = ", ".join(f"{v:.{digits}f}" for _, v in sorted(self.sar_per_seed.items()))
+        against = "; ".join(
+            f"{NAMES[c.baseline]} {_format(c.estimate, digits)}"
+            f" ({'P(SAR-RL better)' if c.direction.n >= 2 else 'difference'} "
+            f"{_format(c.direction, 2 if c.direction.n >= 2 else digits)})"
+            for c in self.comparisons
+        )
+        return {
+            "claim": self.claim.text,
+            "paper": self.claim.paper,
+            "experiment": self.experiment,
+            "seeds": ("seed " if len(self.seeds) == 1 else "seeds ") + ", ".join(map(str, self.seeds)),
+            "sar": f"{_format(self.sar, digits)}; per seed {per_seed}",
+            "baselines": against,
+            "verdict": self.verdict,
+        }
+
+
+def _format(estimate: Estimate, digits: int) -> str:
+    """``value [lo, hi]``, with "over episodes" when the interval is one seed's (over its episodes)."""
+    text = f"{estimate.value:.{digits}f} [{estimate.lo:.{digits}f}, {estimate.hi:.{digits}f}]"
+    return text + (" over episodes" if estimate.n < 2 else "")
+
+
+def _estimate(by_seed: dict[int, list[np.ndarray]]) -> Estimate:
+    if len(by_seed) >= 2:
+        return bootstrap_mean([_mean_over_cells(c) for _, c in sorted(by_seed.items())])
+    (cells,) = by_seed.values()
+    return _episode_bootstrap(cells)
+
+
+def _size_holds(claim: Claim, sar: Estimate, comparisons: list[Comparison]) -> bool:
+    if claim.kind == "threshold":
+        below = all(c.estimate.hi < claim.baselines_below for c in comparisons)
+        return sar.lo > claim.sar_at_least and below
+    if claim.kind == "ratio":
+        return all(c.estimate.value > 0 and sar.value >= claim.ratio * c.estimate.value for c in comparisons)
+    return sar.hi >= claim.sar_value and all(c.estimate.lo <= claim.baseline_value for c in comparisons)
+
+
+def verdict(claim: Claim, sar: Estimate, comparisons: list[Comparison]) -> str:
+    """The verdict in words, by the rule in this module's docstring (docs/results.md)."""
+    signs = {c.sign for c in comparisons}
+    if -1 in signs:
+        words = "contradicted"
+    elif signs == {1}:
+        words = "reproduced" if _size_holds(claim, sar, comparisons) else "direction reproduced, size not"
+    else:
+        words = "not reproduced at this budget"
+    # one seed compares two policies, not two methods: seeds of one method have differed by more (0.28 and
+    # 0.37 on Reorient100) than the methods' policies do
+    return words + (" (one seed)" if sar.n < 2 else "")
+
+
+def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
+    """The claim on ``experiment`` (None when it is not this claim's recipe or lacks SAR-RL or every
+    baseline on the claim's cells)."""
+    if experiment.recipe != claim.recipe:
+        return None
+    sar = _runs(experiment, claim, "sar")
+    if not sar:
+        return None
+    comparisons = []
+    for baseline in claim.baselines:
+        base = _runs(experiment, claim, baseline)
+        seeds = sorted(set(sar) & set(base))
+        if not seeds:
+            continue
+        if len(seeds) >= 2:
+            x = np.array([[_mean_over_cells(sar[s])] for s in seeds])
+            y = np.array([[_mean_over_cells(base[s])] for s in seeds])
+            direction = probability_of_improvement(x, y)
+        else:
+            direction = _paired_difference(sar[seeds[0]], base[seeds[0]])
+        estimate = _estimate({s: base[s] for s in seeds})
+        per_seed = {s: _mean_over_cells(base[s]) for s in seeds}
+        comparisons.append(Comparison(baseline, estimate, direction, per_seed))
+    if not comparisons:
+        return None
+    estimate = _estimate(sar)
+    name = experiment.root.name  # a copied folder's name (docs/results/reorient-quick-realobjs), or:
+    if name in (experiment.preset, experiment.recipe):
+        name = f"{experiment.recipe} / {experiment.preset}"
+    samples = [r["samples_total"] for r in experiment.rows if r["method"] == "sar" and not r["variant"]]
+    if samples:
+        name += f", {experiment.preset}: {max(samples):,} samples"
+    per_seed = {s: _mean_over_cells(c) for s, c in sar.items()}
+    judged = verdict(claim, estimate, comparisons)
+    return ClaimRow(claim, name, sorted(sar), estimate, per_seed, comparisons, judged)
+
+
+def claims_table(experiments: Sequence[Experiment]) -> list[ClaimRow]:
+    """Every claim on every experiment folder that can test it, in the order of :data:`CLAIMS`."""
+    rows = []
+    for claim in CLAIMS:
+        for experiment in experiments:
+            row = evaluate_claim(claim, experiment)
+            if row is not None:
+                rows.append(row)
+    return rows
+
+
+def untested(rows: Sequence[ClaimRow]) -> list[Claim]:
+    """The claims no experiment folder could test yet."""
+    tested = {r.claim.key for r in rows}
+    return [c for c in CLAIMS if c.key not in tested]
+
+
+RULE = (
+    "Verdict rule (decided before the campaign's numbers; docs/results.md): reproduced = the intervals meet "
+    "the claim as stated and SAR-RL is better; direction reproduced, size not = SAR-RL is better but the "
+    "stated size is not met; not reproduced at this budget = the comparison is undecided; contradicted = a "
+    "baseline is better. Better: with 2+ seeds, the 95% interval of P(a SAR-RL run beats a baseline run) "
+    "(rliable) lies above 0.5; with one seed, the 95% paired-bootstrap interval of the difference of means "
+    "over the same evaluation episodes lies above 0. Means over seeds with a 95% bootstrap interval over "
+    "seeds; one seed's mean with a 95% bootstrap interval over its episodes. A one-seed verdict (marked) "
+    "compares two policies, not two methods: two seeds of one method have differed by more than that. "
+    "Unstable episodes count as failures (0 m)."
+)
+
+
+def as_markdown(rows: Sequence[ClaimRow]) -> str:
+    """The claims table as Markdown (docs/results.md), with the rule under it."""
+    head = "| claim | paper | ours: folder, budget (seeds) | SAR-RL [95% CI] | baselines [95% CI] | verdict |"
+    lines = [head, "|---|---|---|---|---|---|"]
+    for row in rows:
+        c = row.cells()
+        lines.append(
+            f"| {c['claim']} | {c['paper']} | {c['experiment']} ({c['seeds']}) | {c['sar']} "
+            f"| {c['baselines']} | {c['verdict']} |"
+        )
+    missing = untested(rows)
+    text = "\n".join(lines) + "\n\n" + RULE + "\n"
+    if missing:
+        text += "\nNot tested yet (no results folder has the runs): "
+        text += "; ".join(c.text for c in missing) + ".\n"
+    return text
+
+
+def page_rows(rows: Sequence[ClaimRow]) -> list[dict[str, Any]]:
+    return [r.cells() for r in rows]

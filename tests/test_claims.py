@@ -1,0 +1,76 @@
+"""The claims table (sar.report.claims): the verdict rule, and the claims measured on committed results."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sar.evaluate import EpisodeRecord, EvalResult
+from sar.report.claims import CLAIMS, Comparison, as_markdown, claims_table, evaluate_claim, untested, verdict
+from sar.report.collect import Experiment, RunRecord, find_experiments
+from sar.report.stats import Estimate
+from sar.runconfig import Method, TrainConfig
+
+R100 = "myoHandReorient100-v0"
+HEADLINE = next(c for c in CLAIMS if c.key == "reorient100-final")
+
+
+def _comparison(direction: Estimate, value: float = 0.1) -> Comparison:
+    return Comparison("e2e", Estimate(value, value - 0.05, value + 0.05, direction.n), direction, {})
+
+
+def test_the_verdict_rule():
+    strong = Estimate(0.8, 0.75, 0.85, 3)  # 3 seeds: the direction is P(SAR-RL run > baseline run)
+    bounds = ((0.7, 1.0), (0.3, 0.8), (0.0, 0.2))
+    better, undecided, worse = (Estimate(0.9, lo, hi, 3) for lo, hi in bounds)
+    assert verdict(HEADLINE, strong, [_comparison(better)]) == "reproduced"
+    assert verdict(HEADLINE, Estimate(0.5, 0.45, 0.55, 3), [_comparison(better)]) == (
+        "direction reproduced, size not"  # SAR-RL better, but not above 70%
+    )
+    assert verdict(HEADLINE, strong, [_comparison(better), _comparison(undecided)]) == (
+        "not reproduced at this budget"
+    )
+    assert verdict(HEADLINE, strong, [_comparison(better), _comparison(worse)]) == "contradicted"
+    # one seed: the direction is a paired difference (neutral 0), and the verdict says "one seed"
+    one = Estimate(0.8, 0.75, 0.85, 1)
+    assert verdict(HEADLINE, one, [_comparison(Estimate(0.5, 0.4, 0.6, 1))]) == "reproduced (one seed)"
+    assert verdict(HEADLINE, one, [_comparison(Estimate(0.1, -0.1, 0.3, 1))]) == (
+        "not reproduced at this budget (one seed)"
+    )
+
+
+def _run(tmp: Path, seed: int, method: str, success: list[bool]) -> RunRecord:
+    episodes = tuple(EpisodeRecord(1.0, 50, s, s, 0.0, False) for s in success)
+    config = TrainConfig(R100, 100, Method(method), seed=seed, synergies="s.npz" if method == "sar" else None)
+    result = EvalResult(R100, "success", 0, True, episodes)
+    return RunRecord(tmp / f"seed{seed}" / method, config, "target", 0, [], {R100: result}, True)
+
+
+def test_three_seeds_where_sar_rl_solves_reorient100_reproduce_the_headline(tmp_path):
+    runs = []
+    for seed, (sar, e2e) in enumerate([(85, 10), (80, 12), (90, 8)]):  # successes out of 100 episodes
+        runs.append(_run(tmp_path, seed, "sar", [i < sar for i in range(100)]))
+        runs.append(_run(tmp_path, seed, "e2e", [i < e2e for i in range(100)]))
+    experiment = Experiment(tmp_path / "quick", "reorient", "quick", runs=runs)
+    row = evaluate_claim(HEADLINE, experiment)
+    assert row is not None and row.seeds == [0, 1, 2]
+    assert row.sar.value == pytest.approx(0.85) and row.sar.n == 3
+    (e2e,) = row.comparisons  # no RL+Curr runs here: that baseline is left out, not invented
+    assert e2e.direction.value == 1.0 and e2e.direction.lo == 1.0  # every SAR-RL run beats every RL-E2E run
+    assert row.verdict == "reproduced"
+    assert "0.850 [" in row.cells()["sar"] and "per seed 0.850, 0.800, 0.900" in row.cells()["sar"]
+
+
+def test_the_committed_results_in_the_claims_table():
+    experiments = find_experiments(Path(__file__).parents[1] / "docs" / "results")
+    rows = claims_table(experiments)
+    humanoid = next(r for r in rows if r.claim.key == "humanoid")
+    # RL-E2E 6,558 vs SAR-RL 3,929 at 600k samples (docs/results.md): one seed, and the baseline better
+    assert humanoid.sar.value == pytest.approx(3929.4, abs=0.1)
+    assert humanoid.comparisons[0].estimate.value == pytest.approx(6558.1, abs=0.1)
+    assert humanoid.verdict == "contradicted (one seed)"
+    assert {r.claim.key for r in rows} >= {"reorient100-final", "zero-shot-id", "zero-shot-real", "humanoid"}
+    assert {c.key for c in untested(rows)} == {"legs-flat", "legs-rough", "legs-transfer"}
+    text = as_markdown(rows)
+    assert "Verdict rule" in text and "Not tested yet" in text and "MyoLegs on flat ground" in text
