@@ -226,16 +226,9 @@ def _episode_bootstrap(cells: list[np.ndarray], reps: int = REPS, seed: int = 0)
     return Estimate(_mean_over_cells(cells), float(lo), float(hi), 1)
 
 
-def _paired_difference(
-    a: list[np.ndarray], b: list[np.ndarray], reps: int = REPS, seed: int = 0
-) -> Estimate:
+def _paired_difference(a: list[np.ndarray], b: list[np.ndarray]) -> Estimate:
     """Mean of SAR-RL minus a baseline over the same episodes (paired by index), bootstrap over episodes."""
-    rng = np.random.default_rng(seed)
-    diffs = [x - y for x, y in zip(a, b, strict=True)]
-    draws = np.mean([d[rng.integers(0, d.size, size=(reps, d.size))].mean(axis=1) for d in diffs], axis=0)
-    alpha = (1 - CONFIDENCE) / 2
-    lo, hi = np.quantile(draws, [alpha, 1 - alpha])
-    return Estimate(float(np.mean([d.mean() for d in diffs])), float(lo), float(hi), 1)
+    return _episode_bootstrap([x - y for x, y in zip(a, b, strict=True)])
 
 
 @dataclass(frozen=True)
