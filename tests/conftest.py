@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
@@ -146,3 +148,20 @@ def open_in_browser(page_path):
         title = page.title()
         browser.close()
     return {"errors": errors, "images": images, "videos": videos, "title": title}
+
+
+CORE_MODULES = (
+    "test_synergies.py",
+    "test_wrappers.py",
+    "test_files.py",
+    "test_legs.py",
+    "test_myosuite.py",
+    "test_recording.py",
+    "test_cli.py",
+)
+"""The test modules that hold the core tier (marker ``core``) and import nothing beyond the core install."""
+
+if importlib.util.find_spec("stable_baselines3") is None:
+    # a core-only install (pip install .): the other modules import the extras at the top, so only these
+    # are collected; run them with -m core (.ci/run does, on the newest Python)
+    collect_ignore = [p.name for p in Path(__file__).parent.glob("test_*.py") if p.name not in CORE_MODULES]

@@ -38,6 +38,7 @@ def synthetic_acts(tmp_path):
     return acts.save(tmp_path / "acts.npz")
 
 
+@pytest.mark.core
 def test_fit_picks_n_from_vaf_prints_table_and_saves(synthetic_acts, tmp_path):
     out = tmp_path / "syn.npz"
     result = sar("fit", str(synthetic_acts), "--vaf", "0.99", "-o", str(out))
@@ -50,6 +51,7 @@ def test_fit_picks_n_from_vaf_prints_table_and_saves(synthetic_acts, tmp_path):
     assert shown.returncode == 0 and "n_synergies: 6" in shown.stdout and "decoding: inverse" in shown.stdout
 
 
+@pytest.mark.core
 def test_fit_flags_reach_the_basis(synthetic_acts, tmp_path):
     out = tmp_path / "syn.npz"
     result = sar(
@@ -102,11 +104,13 @@ def test_user_errors_are_one_line_exit_2(synthetic_acts, tmp_path):
     assert_user_error(sar("gait", str(tmp_path), "-o", str(tmp_path / "g.gif")), "name the figure .png")
 
 
+@pytest.mark.core
 def test_bad_option_values_exit_2(synthetic_acts, tmp_path):
     result = sar("fit", str(synthetic_acts), "--decoding", "reverse", "-o", str(tmp_path / "s.npz"))
     assert result.returncode == 2 and "Traceback" not in result.stderr and "reverse" in result.stderr
 
 
+@pytest.mark.core
 def test_newer_format_file_is_refused_by_inspect(synthetic_acts, tmp_path):
     with np.load(synthetic_acts) as data:
         arrays = {k: data[k] for k in data.files}
@@ -118,6 +122,7 @@ def test_newer_format_file_is_refused_by_inspect(synthetic_acts, tmp_path):
 
 
 @pytest.mark.myosuite
+@pytest.mark.core
 def test_quickstart_collect_fit_rollout(tmp_path):
     acts, syn = tmp_path / "acts.npz", tmp_path / "syn.npz"
     result = sar("collect", "myoHandReorient8-v0", "--episodes", "30", "--seed", "1", "-o", str(acts))
@@ -134,6 +139,7 @@ def test_quickstart_collect_fit_rollout(tmp_path):
 
 
 @pytest.mark.myosuite
+@pytest.mark.core
 def test_readme_quickstart_script_runs(tmp_path):
     """The one-command quickstart of README.md, exactly as shipped."""
     import os

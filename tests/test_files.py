@@ -10,6 +10,8 @@ import pytest
 from conftest import mixed_sources
 from sar import ActivationSet, Probe, SynergyBasis
 
+pytestmark = pytest.mark.core  # needs only the core install (README, Install)
+
 
 @pytest.fixture(scope="module")
 def basis() -> SynergyBasis:

@@ -9,6 +9,8 @@ import pytest
 
 from sar.legs import DIAGONAL_ENV_ID, target_velocity
 
+pytestmark = pytest.mark.core  # needs only the core install (README, Install)
+
 
 def test_the_target_velocity_keeps_its_speed_and_turns_45_degrees():
     x, y = target_velocity(1.2)

@@ -14,7 +14,7 @@ from sar.actuation import myosuite_sigmoid
 from sar.envs import make_env
 from sar.synergies import SynergyFitWarning
 
-pytestmark = pytest.mark.myosuite
+pytestmark = [pytest.mark.myosuite, pytest.mark.core]  # core: needs only the core install
 
 HAND, LEGS = "myoHandReorient8-v0", "myoLegWalk-v0"
 MUSCLES = {HAND: 39, LEGS: 80}

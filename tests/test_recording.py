@@ -30,6 +30,7 @@ def _varied(episodes: int, length: int, muscles: int = 80, seed: int = 0) -> Act
 # ----------------------------------------------------------------------------- counting
 
 
+@pytest.mark.core
 def test_identical_episodes_count_once():
     acts = _repeated(100, 86)
     assert acts.frames.shape == (8600, 80)
@@ -38,6 +39,7 @@ def test_identical_episodes_count_once():
     assert varied.distinct_episodes == 5 and varied.distinct_frames == 200
 
 
+@pytest.mark.core
 def test_frames_are_compared_at_a_tolerance_of_1e6():
     base = np.random.default_rng(1).uniform(0.1, 0.9, size=(50, 4))
     assert distinct_frames(np.concatenate([base, base + 1e-9])) == 50  # below the tolerance: the same
@@ -48,6 +50,7 @@ def test_frames_are_compared_at_a_tolerance_of_1e6():
     assert distinct_episodes(frames, np.array([10, 10, 9, 10])) == 3
 
 
+@pytest.mark.core
 def test_the_counts_and_the_mode_are_in_the_file_header(tmp_path):
     acts = _repeated(4, 30)
     loaded = ActivationSet.load(acts.save(tmp_path / "a.npz"))
@@ -62,6 +65,7 @@ def test_the_counts_and_the_mode_are_in_the_file_header(tmp_path):
 # ----------------------------------------------------------------------------- the fit's rule
 
 
+@pytest.mark.core
 def test_a_fit_on_repeated_episodes_is_refused_with_the_problem_and_the_fix():
     acts = _repeated(100, 86)
     with pytest.raises(ValueError) as caught:
@@ -74,6 +78,7 @@ def test_a_fit_on_repeated_episodes_is_refused_with_the_problem_and_the_fix():
     assert acts.check_fit(81) == []  # more synergies than muscles: the fit itself says so
 
 
+@pytest.mark.core
 def test_fewer_than_half_distinct_frames_warns_and_enough_passes():
     half = ActivationSet(
         np.concatenate([_varied(3, 100).frames] * 3), np.zeros(9), np.full(9, 100), LEGS, Probe.MUSCLE
@@ -91,6 +96,7 @@ def _sar(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.core
 def test_sar_fit_refuses_repeats_and_warns_on_half(tmp_path):
     refused = _sar("fit", str(_repeated(100, 86).save(tmp_path / "r.npz")), "--n", "20", "-o",
                    str(tmp_path / "r-syn.npz"))  # fmt: skip

@@ -10,6 +10,8 @@ from conftest import mixed_sources
 from sar import SynergyBasis, n_for_vaf, vaf_curve
 from sar.synergies import SynergyFitWarning
 
+pytestmark = pytest.mark.core  # needs only the core install (README, Install)
+
 
 def test_vaf_reaches_099_at_true_rank_and_not_before(synthetic):
     data, _, _ = synthetic

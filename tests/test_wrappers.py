@@ -11,6 +11,8 @@ from conftest import EchoEnv, SigmoidEchoEnv, mixed_sources
 from sar import SynergyActionWrapper, SynergyBasis, blend
 from sar.actuation import myosuite_sigmoid, probe_transform
 
+pytestmark = pytest.mark.core  # needs only the core install (README, Install)
+
 
 @pytest.fixture(scope="module")
 def basis() -> SynergyBasis:

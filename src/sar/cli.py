@@ -818,7 +818,30 @@ def user_error(exc: BaseException) -> str | None:
         return f"{paths}: {exc.strerror or _one_line(exc)}"
     if isinstance(exc, ValueError | TypeError) and _raised_by_sar(exc):
         return _one_line(exc)
+    if isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in EXTRAS:
+        extra = EXTRAS[(exc.name or "").split(".")[0]]
+        return f"this needs the '{extra}' extra ({exc.name} is not installed): pip install 'sar-rl[{extra}]'"
     return None
+
+
+EXTRAS = {
+    "torch": "rl",
+    "stable_baselines3": "rl",
+    "sb3_contrib": "rl",
+    "tensorboard": "rl",
+    "matplotlib": "report",
+    "rliable": "report",
+    "jinja2": "report",
+    "imageio": "report",
+    "ray": "ray",
+    "gymnasium_robotics": "robots",
+    "pybullet_data": "realobjs",
+    "trimesh": "realobjs",
+    "fast_simplification": "realobjs",
+}
+"""The optional packages and the extra of pyproject.toml that installs each: a command that needs one on
+a core install says which extra to install, in one line (the core is numpy, scikit-learn, gymnasium,
+mujoco, MyoSuite, typer, tqdm and pyyaml)."""
 
 
 def main() -> None:
@@ -826,7 +849,7 @@ def main() -> None:
     says which are: a SarError, an OSError on a path, or a ValueError / TypeError that sar's own code
     raised); any other exception, including a ValueError from inside numpy or torch, keeps its traceback,
     being a bug to report. Ctrl-C and a stopped run exit 130; a bad option or argument exits 2 (click)."""
-    from sar.train import RunInterrupted
+    from sar.errors import RunInterrupted
 
     try:
         app()

@@ -16,3 +16,8 @@ class SarError(ValueError):
 class RunBusy(SarError):
     """A run directory or phase locked by another live process: wait for it (a scheduler retries it later)
     or stop that process; nothing is wrong with the run itself."""
+
+
+class RunInterrupted(Exception):
+    """SIGINT or SIGTERM stopped a run (or a sweep) after it wrote its checkpoint: resume it later. Not a
+    user error and not a bug (exit code 130)."""

@@ -36,7 +36,7 @@ from sar.agents import (
 )
 from sar.callbacks import Progress, Stop, log_losses_to_tensorboard
 from sar.envs import make_env
-from sar.errors import SarError
+from sar.errors import RunInterrupted, SarError
 from sar.files import write_json_atomically
 from sar.runconfig import BOOKKEEPING, Method, TrainConfig
 from sar.rundir import (
@@ -56,10 +56,6 @@ from sar.synergies import SynergyBasis
 from sar.wrappers import SynergyActionWrapper
 
 __all__ = ["BOOKKEEPING", "Method", "RunInterrupted", "TrainConfig", "checkpoint_step", "train"]
-
-
-class RunInterrupted(Exception):
-    """SIGINT or SIGTERM stopped a run after it wrote its checkpoint."""
 
 
 def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> Path:

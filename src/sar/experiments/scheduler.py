@@ -28,10 +28,9 @@ from typing import Any, Protocol
 
 from tqdm.auto import tqdm
 
-from sar.errors import RunBusy
+from sar.errors import RunBusy, RunInterrupted
 from sar.experiments.phases import Phase, TrainPhase
 from sar.rundir import checkpoint_step
-from sar.train import RunInterrupted
 
 
 class Ending(StrEnum):

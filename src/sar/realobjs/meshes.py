@@ -51,8 +51,8 @@ def data_root() -> Path:
     spec = importlib.util.find_spec("pybullet_data")
     if spec is None or not spec.submodule_search_locations:
         raise SarError(
-            "the real-object meshes come from the 'pybullet' package, which is not installed; "
-            "install it with: pip install pybullet"
+            "the real objects need the 'realobjs' extra (pybullet's meshes, trimesh), which is not "
+            "installed; install it with: pip install 'sar-rl[realobjs]'"
         )
     return Path(next(iter(spec.submodule_search_locations)))
 
@@ -72,7 +72,14 @@ def _decimated(mesh: Any, faces: int) -> Any:  # trimesh.Trimesh in, trimesh.Tri
 @cache
 def load_meshes(name: str) -> ObjectMeshes:
     """The processed meshes of object ``name`` (deterministic; cached per process)."""
-    import trimesh
+    try:
+        import fast_simplification  # noqa: F401  (trimesh's quadric decimation backend)
+        import trimesh
+    except ImportError as exc:
+        raise SarError(
+            f"the real objects need the 'realobjs' extra ({exc.name} is missing); install it with: "
+            "pip install 'sar-rl[realobjs]'"
+        ) from None
 
     obj = get_object(name)
     mesh = trimesh.load(mesh_path(obj), force="mesh", process=True)

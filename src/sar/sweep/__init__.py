@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from sar.errors import RunBusy, SarError
+from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
 from sar.experiments.scheduler import Outcome, read_attempts, schedule
 from sar.files import last_row
@@ -33,7 +33,6 @@ from sar.sweep.spec import (
     parse_grid,
     parse_spec,
 )
-from sar.train import RunInterrupted
 
 __all__ = ["SpecError", "Sweep", "SweepSpec", "load_spec", "parse_grid", "parse_spec"]
 
