@@ -165,3 +165,29 @@ if importlib.util.find_spec("stable_baselines3") is None:
     # a core-only install (pip install .): the other modules import the extras at the top, so only these
     # are collected; run them with -m core (.ci/run does, on the newest Python)
     collect_ignore = [p.name for p in Path(__file__).parent.glob("test_*.py") if p.name not in CORE_MODULES]
+
+
+LEGACY_RESULTS = (
+    "humanoid-quick",
+    "reorient-quick",
+    "reorient-quick-realobjs",
+    "shadowhand-reorient-quick",
+    "shadowhand-transfer-quick",
+)
+"""The results folders committed before the evidence campaign (docs/results.md): the report and claims tests
+read a copy of just these, so the campaign's folders, exported into docs/results as they finish, do not
+change what those tests expect."""
+
+
+@pytest.fixture(scope="session")
+def legacy_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of :data:`LEGACY_RESULTS` from docs/results (skips when this checkout has no docs/results)."""
+    import shutil
+
+    source = Path(__file__).parent.parent / "docs" / "results"
+    if not source.is_dir():
+        pytest.skip("docs/results/ not in this checkout")
+    copy = tmp_path_factory.mktemp("results")
+    for name in LEGACY_RESULTS:
+        shutil.copytree(source / name, copy / name)
+    return copy

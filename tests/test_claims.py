@@ -62,8 +62,8 @@ def test_three_seeds_where_sar_rl_solves_reorient100_reproduce_the_headline(tmp_
     assert "0.850 [" in row.cells()["sar"] and "per seed 0.850, 0.800, 0.900" in row.cells()["sar"]
 
 
-def test_the_committed_results_in_the_claims_table():
-    experiments = find_experiments(Path(__file__).parents[1] / "docs" / "results")
+def test_the_committed_results_in_the_claims_table(legacy_results):
+    experiments = find_experiments(legacy_results)
     rows = claims_table(experiments)
     humanoid = next(r for r in rows if r.claim.key == "humanoid")
     # RL-E2E 6,558 vs SAR-RL 3,929 at 600k samples (docs/results.md): one seed, and the baseline better

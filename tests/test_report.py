@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
 import pytest
 
@@ -11,13 +10,10 @@ from conftest import open_in_browser
 from sar.report.collect import find_experiments
 from sar.report.page import build_report
 
-RESULTS = Path(__file__).parent.parent / "docs" / "results"
-pytestmark = pytest.mark.skipif(not RESULTS.is_dir(), reason="docs/results/ not in this checkout")
 
-
-def test_finds_the_quick_experiments_by_their_layout():
+def test_finds_the_quick_experiments_by_their_layout(legacy_results):
     # humanoid-quick, reorient-quick(-realobjs), shadowhand-reorient-quick, shadowhand-transfer-quick
-    humanoid, experiment, realobjs, shadow, transfer = find_experiments(RESULTS)
+    humanoid, experiment, realobjs, shadow, transfer = find_experiments(legacy_results)
     assert (humanoid.recipe, humanoid.preset, humanoid.seeds) == ("humanoid", "quick", [0])
     scores = {r["method"]: r["return"] for r in humanoid.rows}
     assert scores == pytest.approx({"sar": 3929.4, "e2e": 6558.07})  # as docs/results.md says
@@ -72,14 +68,14 @@ def test_a_new_report_removes_only_the_folders_its_predecessor_wrote(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def quick_report(tmp_path_factory):
+def quick_report(tmp_path_factory, legacy_results):
     out = tmp_path_factory.mktemp("report")
     (out / ".sar-report.json").write_text('{"folders": ["e0", "e7", "notes", "../x"]}')  # an older report
     for stale in (out / "e7" / "curves-gone.png", out / "e0" / "poses-0.png", out / "notes" / "keep.txt"):
         stale.parent.mkdir(parents=True, exist_ok=True)
         stale.write_text("stale")
     (out / "e9").mkdir()  # not the older report's: kept
-    return build_report(RESULTS, out)
+    return build_report(legacy_results, out)
 
 
 @pytest.mark.slow
