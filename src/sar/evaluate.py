@@ -62,14 +62,17 @@ class EvalResult:
         """Episodes without a MuJoCo instability reset: the denominator of the ``*_stable`` rates."""
         return [e for e in self.episodes if not e.unstable]
 
-    def _mean(self, key: str, *, stable_only: bool = False) -> float:
-        """Mean over all episodes, an unstable one counting as a failure that walked 0 m whatever it did
-        before the instability (its return and length are what it gathered until then), or over the stable
-        episodes only."""
+    def values(self, key: str, *, stable_only: bool = False) -> np.ndarray:
+        """One :class:`EpisodeRecord` field per episode, an unstable episode counting as a failure that
+        walked 0 m whatever it did before the instability (its return and length are what it gathered
+        until then); or the stable episodes' values only."""
         chosen = self.stable if stable_only else self.episodes
         zeroed = key in ("solved_any", "solved_final", "distance")
-        values = [0.0 if zeroed and e.unstable else float(getattr(e, key)) for e in chosen]
-        return float(np.mean(values)) if values else float("nan")
+        return np.array([0.0 if zeroed and e.unstable else float(getattr(e, key)) for e in chosen])
+
+    def _mean(self, key: str, *, stable_only: bool = False) -> float:
+        values = self.values(key, stable_only=stable_only)
+        return float(np.mean(values)) if values.size else float("nan")
 
     @property
     def success_any(self) -> float:

@@ -183,8 +183,7 @@ def _episode_values(result: EvalResult, metric: str) -> np.ndarray:
     """Per-episode scores, an unstable episode counting as a failure that walked 0 m."""
     key = {"success_final": "solved_final", "success_any": "solved_any", "distance_m": "distance",
            "return": "episode_return"}[metric]  # fmt: skip
-    zeroed = metric != "return"
-    return np.array([0.0 if zeroed and e.unstable else float(getattr(e, key)) for e in result.episodes])
+    return result.values(key)
 
 
 def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[np.ndarray]]:

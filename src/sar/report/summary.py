@@ -55,26 +55,24 @@ def _samples(run_dir: Path, planned: int) -> int:
     return int(json.loads(done.read_text())["num_timesteps"]) if done.is_file() else planned
 
 
-def _fit_clock_s(fit_dir: Path) -> float:
-    """Seconds of recording and fitting behind the basis in ``fit_dir``; a subset basis (``basis.json`` with
-    ``of``: :class:`sar.experiments.phases.SubsetPhase`) counts the fit it was taken from."""
+def _fit_record(fit_dir: Path) -> dict[str, Any]:
+    """``fit.json`` of the basis in ``fit_dir`` ({} without one); a subset basis (``basis.json`` with
+    ``of``: :class:`sar.experiments.phases.SubsetPhase`) reads the fit it was taken from."""
     fit, derived = fit_dir / "fit.json", fit_dir / "basis.json"
     if not fit.is_file() and derived.is_file() and "of" in json.loads(derived.read_text()):
         fit = Path(json.loads(derived.read_text())["of"]) / "fit.json"
-    return float(json.loads(fit.read_text()).get("wall_clock_s", 0.0)) if fit.is_file() else 0.0
+    return json.loads(fit.read_text()) if fit.is_file() else {}
+
+
+def _fit_clock_s(fit_dir: Path) -> float:
+    """Seconds of recording and fitting behind the basis in ``fit_dir`` (a subset basis: its fit's)."""
+    return float(_fit_record(fit_dir).get("wall_clock_s", 0.0))
 
 
 def recording_episodes(fit_dir: Path | None) -> int:
     """Episodes rolled out to record the activations behind the basis in ``fit_dir`` (0 without one); a
     subset basis counts the fit it was taken from."""
-    if fit_dir is None:
-        return 0
-    fit, derived = fit_dir / "fit.json", fit_dir / "basis.json"
-    if not fit.is_file() and derived.is_file() and "of" in json.loads(derived.read_text()):
-        fit = Path(json.loads(derived.read_text())["of"]) / "fit.json"
-    if not fit.is_file():
-        return 0
-    data = json.loads(fit.read_text())
+    data = _fit_record(fit_dir) if fit_dir is not None else {}
     if "episodes_requested" in data:
         return int(data["episodes_requested"])
     # fit.json files written before the count was recorded: the episodes kept plus those dropped
