@@ -24,7 +24,7 @@ def test_unschedulable_and_bad_settings_are_refused():
         AgentConfig(updates_per_step=0.3)
     with pytest.raises(ValueError, match="n_envs"):
         AgentConfig(n_envs=0)
-    with pytest.raises(ValueError, match="algo must be one of sac, tqc; got 'ddpg'"):
+    with pytest.raises(ValueError, match="algo must be one of sac, tqc, crossq, simba; got 'ddpg'"):
         AgentConfig(algo="ddpg")
 
 

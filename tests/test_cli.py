@@ -184,8 +184,8 @@ def test_run_and_eval_refuse_bad_names_before_anything_runs(tmp_path):
     out = str(tmp_path / "runs")
     assert_user_error(sar("run", "hand", "--out", out), "unknown experiment 'hand'", "reorient, locomotion")
     assert_user_error(
-        sar("run", "reorient", "--preset", "fast", "--out", out),
-        "unknown preset 'fast'",
+        sar("run", "reorient", "--preset", "turbo", "--out", out),
+        "unknown preset 'turbo'",
         "smoke, quick, paper",
     )
     assert_user_error(
@@ -194,8 +194,8 @@ def test_run_and_eval_refuse_bad_names_before_anything_runs(tmp_path):
     assert_user_error(sar("run", "reorient", "--seeds", "0,x", "--out", out), "--seeds must be")
     assert_user_error(sar("eval", str(tmp_path)), "not a run directory")
     assert_user_error(
-        sar("train", "reorient8", "--algo", "crossq", "--out", str(tmp_path / "a")),
-        "algo must be one of sac, tqc",
+        sar("train", "reorient8", "--algo", "ddpg", "--out", str(tmp_path / "a")),
+        "algo must be one of sac, tqc, crossq, simba",
     )
     assert not (tmp_path / "runs").exists()
 

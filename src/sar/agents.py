@@ -13,7 +13,7 @@ not the default until its per-sample learning has been compared with SB3's on my
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -22,6 +22,15 @@ import gymnasium as gym
 import numpy as np
 
 from sar.errors import SarError
+from sar.learners import (
+    DEFAULTS,
+    LEARNER_FIELDS,
+    Algo,
+    LrSchedule,
+    algo_class,
+    optimizer_settings,
+    policy_class,
+)
 from sar.policies import Policy
 from sar.synergies import as_enum
 
@@ -102,27 +111,38 @@ def _cpu_bf16_flags() -> list[str]:
     return [flag for flag in ("amx_bf16", "avx512_bf16") if flag in flags]
 
 
-class Algo(StrEnum):
-    """Algorithms selectable by name (same interface, same hyperparameters where they apply)."""
-
-    SAC = "sac"
-    TQC = "tqc"  # sb3-contrib
-
-
 @dataclass(frozen=True)
 class AgentConfig:
     """Hyperparameters of the agent; defaults are the paper's (appendix) unless noted."""
 
     algo: Algo = Algo.SAC
-    """Algorithm name: sac (paper) or tqc."""
-    net_arch: tuple[int, ...] = (400, 300)
-    """Hidden layers of actor and critic."""
-    learning_rate: float = 1e-3
-    """Initial learning rate, decayed linearly to 0 over the run (paper: linear schedule from 1e-3)."""
+    """Learner (:mod:`sar.learners`): sac (the paper's), tqc, crossq or simba. The fields below marked
+    "learner's default" are filled in from ``sar.learners.DEFAULTS[algo]`` where left unset (None), and
+    config.yaml records the values filled in."""
+    net_arch: tuple[int, ...] | None = None
+    """Hidden layers of the actor (learner's default; sac: the paper's [400, 300] for actor and critic;
+    simba: one width per residual block)."""
+    critic_arch: tuple[int, ...] | None = None
+    """Hidden layers of the critics (learner's default; sac: the same as net_arch)."""
+    learning_rate: float | None = None
+    """Initial learning rate (learner's default; sac: the paper's 1e-3)."""
+    lr_schedule: LrSchedule | None = None
+    """'linear' (to 0 over the run: the paper's SAC) or 'constant' (learner's default)."""
     learning_starts: int = 3000
     """Env steps of uniform random actions before the first update."""
-    batch_size: int = 256
-    tau: float = 0.02
+    batch_size: int | None = None
+    """Learner's default (all: 256)."""
+    tau: float | None = None
+    """Target network update rate (learner's default; sac: 0.02; crossq has no target network: None)."""
+    weight_decay: float | None = None
+    """AdamW's decoupled weight decay (learner's default; simba 1e-2, others 0: Adam)."""
+    policy_delay: int | None = None
+    """Critic updates per actor update (learner's default; crossq 3, others 1)."""
+    ent_coef_init: float | None = None
+    """Initial entropy temperature, tuned automatically from there (learner's default; simba 0.01, others
+    SB3's 1.0)."""
+    target_entropy_scale: float | None = None
+    """Target entropy = -scale x action dimensions (learner's default; simba 0.5, others 1)."""
     gamma: float = 0.98
     buffer_size: int = 300_000
     """Replay capacity (the MyoSuite tutorial's 3e5; the paper does not say)."""
@@ -141,7 +161,7 @@ class AgentConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "algo", as_enum(Algo, self.algo, "algo"))
         object.__setattr__(self, "precision", as_enum(Precision, self.precision, "precision"))
-        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        self._fill_learner_defaults()
         if self.n_envs < 1:
             raise SarError(f"n_envs must be >= 1; got {self.n_envs}")
         if not self.updates_per_step > 0:
@@ -156,6 +176,30 @@ class AgentConfig:
                 f"exactly (nearest: {actual:g}); updates_per_step x n_envs must be an integer or 1/integer"
             )
 
+    def _fill_learner_defaults(self) -> None:
+        defaults = DEFAULTS[self.algo]
+        if self.algo is Algo.CROSSQ and self.tau is not None:
+            raise SarError("crossq has no target network, so no tau: leave agent.tau unset")
+        for name in LEARNER_FIELDS:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, getattr(defaults, name))
+        if self.critic_arch is None:
+            object.__setattr__(self, "critic_arch", self.net_arch)
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        object.__setattr__(self, "critic_arch", tuple(int(n) for n in self.critic_arch))
+        object.__setattr__(self, "lr_schedule", as_enum(LrSchedule, self.lr_schedule, "lr_schedule"))
+        if self.algo is Algo.SIMBA:
+            from sar.simba import block_width
+
+            block_width(self.net_arch), block_width(self.critic_arch)
+        if self.policy_delay < 1 or self.weight_decay < 0 or self.ent_coef_init <= 0:
+            raise SarError("policy_delay must be >= 1, weight_decay >= 0 and ent_coef_init > 0")
+
+    def with_learner(self, algo: Algo | str) -> AgentConfig:
+        """This config with another learner: the run settings (envs, updates per sample, replay, gamma,
+        precision, ...) kept, the learner's own settings (``sar.learners.LEARNER_FIELDS``) at its defaults."""
+        return replace(self, algo=algo, **dict.fromkeys(LEARNER_FIELDS))
+
     def schedule(self) -> tuple[int, int]:
         """(train_freq in vector steps, gradient_steps) giving ``updates_per_step`` per sample."""
         per_call = self.updates_per_step * self.n_envs
@@ -168,6 +212,8 @@ class AgentConfig:
         data["algo"] = self.algo.value
         data["precision"] = self.precision.value
         data["net_arch"] = list(self.net_arch)
+        data["critic_arch"] = list(self.critic_arch)
+        data["lr_schedule"] = self.lr_schedule.value
         return data
 
 
@@ -180,37 +226,41 @@ def linear_schedule(initial: float) -> Callable[[float], float]:
     return rate
 
 
-def _algo_class(algo: Algo) -> Any:
-    if algo is Algo.TQC:
-        try:
-            from sb3_contrib import TQC
-        except ImportError as exc:
-            raise SarError("algo 'tqc' needs sb3-contrib: pip install sb3-contrib") from exc
-        return TQC
-    from stable_baselines3 import SAC
-
-    return SAC
-
-
 def learner_settings(config: AgentConfig) -> dict[str, Any]:
-    """The SB3 constructor arguments that ``config`` sets (all but the policy and its networks)."""
+    """The constructor arguments of the learner that ``config`` sets (all but the policy and its networks);
+    also what RL+Curr overrides in a loaded model (:meth:`Agent.continue_from`)."""
     train_freq, gradient_steps = config.schedule()
-    return {
-        "learning_rate": linear_schedule(config.learning_rate),
+    rate = config.learning_rate
+    settings: dict[str, Any] = {
+        "learning_rate": linear_schedule(rate) if config.lr_schedule is LrSchedule.LINEAR else rate,
         "buffer_size": config.buffer_size,
         "learning_starts": config.learning_starts,
         "batch_size": config.batch_size,
-        "tau": config.tau,
         "gamma": config.gamma,
         "train_freq": train_freq,
         "gradient_steps": gradient_steps,
+        "ent_coef": f"auto_{config.ent_coef_init:g}",
     }
+    if config.tau is not None:
+        settings["tau"] = config.tau
+    if config.algo is Algo.CROSSQ:
+        settings["policy_delay"] = config.policy_delay
+    return settings
 
 
-def _optimizer_kwargs(config: AgentConfig) -> dict[str, Any]:
-    """Adam's fused kernel (one pass over all parameters instead of a dozen per-tensor ops): same update,
-    fewer passes over memory; measured in benchmarks/throughput.py."""
-    return {"fused": True}
+def _entropy_target(config: AgentConfig, venv: Any) -> dict[str, Any]:
+    """SB3's 'auto' target entropy is -|A|; other scales (SimBa's -|A|/2) need the action dimension."""
+    if config.target_entropy_scale == 1.0:
+        return {}
+    return {"target_entropy": -config.target_entropy_scale * float(np.prod(venv.action_space.shape))}
+
+
+def policy_kwargs(config: AgentConfig) -> dict[str, Any]:
+    """The policy's networks and optimiser."""
+    return {
+        "net_arch": {"pi": list(config.net_arch), "qf": list(config.critic_arch)},
+        **optimizer_settings(config.algo, config.weight_decay),
+    }
 
 
 def _set_precision(model: Any, config: AgentConfig) -> None:
@@ -245,11 +295,12 @@ class Agent:
     @classmethod
     def create(cls, config: AgentConfig, venv: Any, seed: int, total_steps: int | None = None) -> Agent:
         """A fresh model on ``venv`` (from :func:`make_vec_env`)."""
-        model = _algo_class(config.algo)(
-            "MlpPolicy",
+        model = algo_class(config.algo)(
+            policy_class(config.algo),
             venv,
             **learner_settings(config),
-            policy_kwargs={"net_arch": list(config.net_arch), "optimizer_kwargs": _optimizer_kwargs(config)},
+            **_entropy_target(config, venv),
+            policy_kwargs=policy_kwargs(config),
             seed=seed,
             device=config.device,
             verbose=0,
@@ -266,7 +317,7 @@ class Agent:
         if not (directory / "model.zip").is_file():
             raise SarError(f"{directory}: no model.zip; not a saved agent")
         settings = {**learner_settings(config), "learning_starts": 0}  # the policy acts from the start
-        model = _algo_class(config.algo).load(
+        model = algo_class(config.algo).load(
             directory / "model.zip", env=venv, device=config.device, seed=seed, **settings
         )
         model.num_timesteps = 0
@@ -312,7 +363,7 @@ class Agent:
         directory = Path(directory)
         if not (directory / "model.zip").is_file():
             raise SarError(f"{directory}: no model.zip; not a saved agent")
-        model = _algo_class(config.algo).load(directory / "model.zip", env=venv, device=config.device)
+        model = algo_class(config.algo).load(directory / "model.zip", env=venv, device=config.device)
         _set_precision(model, config)
         if venv is None:
             return cls(model, config, FrozenNormalizer.load(directory / "obs_norm.npz"))

@@ -47,6 +47,7 @@ def _echo(line: str = "") -> None:
 
 
 _THREADS_HELP = "torch CPU threads (default: torch's, one per core); 1 for each of several runs side by side"
+_ALGO_HELP = "learner: sac (the paper's), tqc, crossq or simba (sar.learners)"
 
 
 @app.command()
@@ -66,7 +67,7 @@ def collect(
             help="a model's mean actions instead of its sampled ones (default: sampled, as it acts)",
         ),
     ] = False,
-    algo: Annotated[str, typer.Option(help="algorithm of a model given by path: sac, tqc, td3, ppo")] = "sac",
+    algo: Annotated[str, typer.Option(help="model's algo: sac, simba, tqc, crossq, td3, ppo")] = "sac",
 ) -> None:
     """Roll out a policy and record one activation frame per env step."""
     from sar.activations import record_activations
@@ -270,7 +271,7 @@ def train(
     learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
     checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
-    algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
+    algo: Annotated[str, typer.Option(help=_ALGO_HELP)] = "sac",
     precision: Annotated[
         str,
         typer.Option(
@@ -375,7 +376,7 @@ def play(
     updates_per_step: Annotated[float, typer.Option(help="gradient updates per sample")] = 1.0,
     learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
     checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
-    algo: Annotated[str, typer.Option(help="sac (the paper's) or tqc")] = "sac",
+    algo: Annotated[str, typer.Option(help=_ALGO_HELP)] = "sac",
     precision: Annotated[
         str,
         typer.Option(

@@ -113,8 +113,19 @@ class EvalResult:
     @property
     def distinct_episodes(self) -> int:
         """Episodes that differ in return, length, success or distance (to 1e-9)."""
-        return len({(round(e.episode_return, 9), e.length, e.solved_any, e.solved_final, round(e.distance, 9),
-                     e.unstable) for e in self.episodes})
+        return len(
+            {
+                (
+                    round(e.episode_return, 9),
+                    e.length,
+                    e.solved_any,
+                    e.solved_final,
+                    round(e.distance, 9),
+                    e.unstable,
+                )
+                for e in self.episodes
+            }
+        )
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers, namespaced for logs (``eval/...``)."""

@@ -13,7 +13,7 @@ from sar.errors import SarError
 
 Policy = Callable[[np.ndarray], np.ndarray]
 PolicyLike = Policy | Literal["random"] | str | Path | Any
-ALGORITHMS = ("sac", "tqc", "td3", "ppo")
+ALGORITHMS = ("sac", "simba", "tqc", "crossq", "td3", "ppo")
 
 
 def random_policy(space: gym.spaces.Space, seed: int | None) -> Policy:
@@ -51,8 +51,12 @@ def load_model(path: str | Path, algo: str = "sac") -> Any:
     if algo not in ALGORITHMS:
         raise SarError(f"unknown algorithm {algo!r}; choose one of {', '.join(ALGORITHMS)}")
     try:
-        if algo == "tqc":
-            from sb3_contrib import TQC as cls
+        if algo in ("tqc", "crossq"):
+            import sb3_contrib
+
+            cls = sb3_contrib.TQC if algo == "tqc" else sb3_contrib.CrossQ
+        elif algo == "simba":  # SAC with sar.simba networks; the zip names the policy class
+            from stable_baselines3 import SAC as cls
         else:
             import stable_baselines3 as sb3
 

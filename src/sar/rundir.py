@@ -79,7 +79,6 @@ def tensorboard_writer(run_dir: Path, purge_step: int | None = None) -> Any:
     return SummaryWriter(str(run_dir / "tb"), purge_step=purge_step)
 
 
-
 # ----------------------------------------------------------------------------------------------- the clock
 class Clock:
     """Wall-clock seconds of a run summed over its resumes (kept in the checkpoint's state.json), and the

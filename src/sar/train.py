@@ -75,9 +75,7 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
     if (run_dir / "done.json").is_file():
         return run_dir
     if saved is not None and not resume:
-        raise SarError(
-            f"{run_dir} already holds a run; pass --resume to continue it or choose another --out"
-        )
+        raise SarError(f"{run_dir} already holds a run; pass --resume to continue it or choose another --out")
     config = resolve_config(config, saved)
     basis = run_basis(config, run_dir)
     if config.method is Method.CURR:
@@ -146,11 +144,10 @@ def _check_curr_source(config: TrainConfig) -> None:
         return
     play = TrainConfig.load(source / "config.yaml").agent
     mine = config.agent
-    if (play.algo, play.net_arch) != (mine.algo, mine.net_arch):
-        raise SarError(
-            f"init_from {source} is {play.algo.value} with net_arch {list(play.net_arch)}; RL+Curr continues "
-            f"those networks, so set algo {play.algo.value} and net_arch {list(play.net_arch)}"
-        )
+    nets = ("algo", "net_arch", "critic_arch")
+    if any(getattr(play, k) != getattr(mine, k) for k in nets):
+        theirs = ", ".join(f"{k} {getattr(play, k) if k == 'algo' else list(getattr(play, k))}" for k in nets)
+        raise SarError(f"init_from {source} has {theirs}; RL+Curr continues those networks, so set the same")
     if config.keep_replay_buffer and (play.buffer_size, play.n_envs) != (mine.buffer_size, mine.n_envs):
         raise SarError(
             f"init_from {source} has a replay buffer of {play.buffer_size} over {play.n_envs} envs, which "

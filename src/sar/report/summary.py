@@ -76,8 +76,10 @@ def recording_episodes(fit_dir: Path | None) -> int:
     if "episodes_requested" in data:
         return int(data["episodes_requested"])
     # fit.json files written before the count was recorded: the episodes kept plus those dropped
-    return int(data.get("episodes_kept", 0)) + int(data.get("unstable_episodes", 0)) + int(
-        data.get("filtered_episodes", 0)
+    return (
+        int(data.get("episodes_kept", 0))
+        + int(data.get("unstable_episodes", 0))
+        + int(data.get("filtered_episodes", 0))
     )
 
 

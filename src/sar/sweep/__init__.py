@@ -100,7 +100,8 @@ class Sweep:
                 seconds += rest / (sum(speeds) / len(speeds))
                 left += rest
         source = (
-            f"measured by {len(everything)} of its runs" if everything
+            f"measured by {len(everything)} of its runs"
+            if everything
             else f"assumed {ASSUMED_SPS} samples/s per core"
         )
         return seconds / 3600, left, source
