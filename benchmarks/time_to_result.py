@@ -1,25 +1,34 @@
-"""Time to a result: wall-clock until the evaluated success on myoHandReorient8-v0 reaches a target, for
-the reference configuration and for our default, trained side by side (one pinned core each).
+"""Time to a result per learner: evaluated success (Reorient8) or metres walked (myoLegWalk-v0) against
+samples and against wall-clock, several seeds per learner, one pinned core per run.
 
-    python benchmarks/time_to_result.py --out runs/time-to-result [--hours 2] [--target 0.5]
+    python benchmarks/time_to_result.py --out runs/ttr --task reorient8 --algos sac,crossq,simba \\
+        --seeds 0,1,2 --samples 300000 [--hours 1.5] [--jobs 2] \\
+        [--reference docs/performance/time-to-result/reference]
 
-- reference: the MyoSuite SAR tutorial's SAC settings (one env, one update per sample, float32) in our
-  training loop (which updates after every step rather than after every episode: the same number of
-  updates, spread evenly);
-- ours: the agent of the `quick` presets (``sar.experiments.recipe.QUICK_AGENT``: 4 envs, 0.25 updates
-  per sample) with float32 products;
-- ours_bf16: the same with bfloat16 products, after ours on the same core: what the presets' precision
-  ``auto`` picks on CPUs with AMX / AVX512-BF16, such as the one these numbers come from.
+Candidates (``--algos``, comma-separated): ``reference`` (the MyoSuite SAR tutorial's SAC settings: 1 env,
+1 update per sample, fp32), or a learner of :mod:`sar.learners` with the ``quick`` presets' run settings
+(``sar.experiments.recipe.QUICK_AGENT``: 4 envs, 0.25 updates per sample, precision auto) and the learner's
+own defaults; ``NAME:U`` sets U updates per sample (``crossq:1``), ``NAME:U:W`` also scales every hidden
+width by W (``simba:0.5:0.5``). ``sac`` is the SAC quick default every other is compared with.
 
-"Reached" means two evaluations in a row at or above the target (one 100-episode evaluation has a standard
-error of ~0.05 near 0.5), and the time is the first of the two. Evaluations are spaced about equally in
-wall-clock: every 10k samples for the reference and every 50k for ours (about 5x the samples per second).
+Every run is an ordinary ``sar train`` run (``--threads 1``, pinned to core ``slot % cores``) with
+evaluations during training on the same episode set (``--eval-every`` samples, 100 episodes on the hand,
+20 on the legs; ``time/train_s`` excludes them). Running the same command again resumes unfinished runs
+from their checkpoints. A run ends at ``--samples`` or after ``--hours`` of training wall-clock.
 
-Both are ordinary `sar train` runs with evaluations during training (``--eval-every``; the same 100
-episodes each time), so they checkpoint, and running the same command again after an interruption resumes
-them and goes on until each has trained ``--hours`` of wall-clock (``time/train_s``, evaluations excluded).
-Then it writes ``OUT/time_to_result.json`` and ``OUT/time_to_result.png`` (success against wall-clock and
-against samples) and prints the JSON (last line).
+What the JSON (last line printed; also ``OUT/time_to_result.json``) holds, per candidate:
+- ``curve``: mean over seeds and a 95% bootstrap band (over seeds) at each evaluation step, and on a
+  wall-clock grid (each seed's last evaluation at or before the time);
+- ``to_sac_level``: samples and wall-clock until the seed-mean curve first holds SAC's final level (the mean
+  over SAC's seeds of each seed's last 3 evaluations) for two evaluations in a row, and each seed's own;
+  ``fraction_of_sac_time``: that wall-clock over SAC's own;
+- ``at_equal_wall_clock``: the level (mean and band) at the shortest total training time of all runs;
+- ``worse_per_sample_than_sac``: evaluation steps after 50k samples where its band lies wholly below SAC's;
+- with ``--reference`` (a reference run directory, e.g. the committed one) or the ``reference``
+  candidate: the reference level (mean of its last 3 evaluations), its wall-clock to that level (two in a
+  row, else its whole training), and each candidate's time to that level as a fraction of it. A reference
+  from another run or machine is labelled so: ratios are only sound side by side (docs/performance.md).
+Plot: ``OUT/time_to_result.png`` (and .svg), both axes.
 """
 
 from __future__ import annotations
@@ -31,224 +40,346 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
-ENV = "myoHandReorient8-v0"
-EVAL_EPISODES = 100
+import numpy as np
+
+TASKS = {
+    "reorient8": {"env": "myoHandReorient8-v0", "column": "eval/success_any", "label": "success",
+                  "episodes": 100},
+    "walk": {"env": "myoLegWalk-v0", "column": "eval/distance_m", "label": "metres walked",
+             "episodes": 20},
+}  # fmt: skip
+LEVEL_LAST = 3
+"""A run's level: the mean of its last 3 evaluations (one 100-episode evaluation of one policy swings
++-0.1 on Reorient8)."""
+AFTER = 50_000
+"""Per-sample comparison from this many samples on (the issue's 'after 50k samples')."""
 
 
-def configs() -> dict[str, dict[str, Any]]:
+def agent_for(name: str) -> Any:
+    """The AgentConfig a candidate name stands for (module docstring)."""
+    from sar.agents import AgentConfig
+    from sar.errors import SarError
     from sar.experiments.recipe import QUICK_AGENT
+    from sar.learners import Algo
 
-    quick = QUICK_AGENT
-    return {
-        "reference": {
-            "n_envs": 1,
-            "updates_per_step": 1.0,
-            "precision": "fp32",
-            "eval_every": 10_000,
-            "steps": 400_000,
-        },
-        "ours": {
-            "n_envs": quick.n_envs,
-            "updates_per_step": quick.updates_per_step,
-            "precision": "fp32",
-            "eval_every": 25_000,
-            "steps": 3_000_000,
-        },
-        "ours_bf16": {
-            "n_envs": quick.n_envs,
-            "updates_per_step": quick.updates_per_step,
-            "precision": "bf16",
-            "eval_every": 25_000,
-            "steps": 3_000_000,
-        },
-    }
+    base, *rest = name.split(":")
+    if base == "reference":
+        agent = AgentConfig(n_envs=1, updates_per_step=1.0, precision="fp32")
+    elif base in set(Algo):
+        agent = QUICK_AGENT.with_learner(base)
+    else:
+        raise SarError(f"unknown candidate {base!r}; give reference or one of {', '.join(Algo)}")
+    if rest:
+        agent = replace(agent, updates_per_step=float(rest[0]))
+    if len(rest) > 1:
+        scale = float(rest[1])
+        agent = replace(
+            agent,
+            net_arch=tuple(max(1, round(w * scale)) for w in agent.net_arch),
+            critic_arch=tuple(max(1, round(w * scale)) for w in agent.critic_arch),
+        )
+    return agent
+
+
+def run_config(name: str, task: dict[str, Any], seed: int, samples: int, eval_every: int) -> Any:
+    from sar.runconfig import TrainConfig
+
+    return TrainConfig(
+        env_id=task["env"],
+        steps=samples,
+        seed=seed,
+        agent=agent_for(name),
+        checkpoint_every=25_000,
+        eval_every=eval_every,
+        eval_episodes=task["episodes"],
+    )
 
 
 def trained_s(run: Path) -> float:
-    """Wall-clock trained so far (evaluations excluded), from the last checkpoint or the finished run."""
-    for name in ("done.json", "checkpoint/state.json"):
-        path = run / name
-        if path.is_file():
-            data = json.loads(path.read_text())
-            return float(data.get("wall_clock_s", data.get("elapsed_s", 0.0))) - float(data.get("eval_s", 0))
-    return 0.0
+    """Training wall-clock so far (evaluations excluded): the last metrics row, else 0."""
+    from sar.files import last_row
+
+    row = last_row(run / "metrics.csv")
+    return float(row.get("time/train_s") or 0.0) if row else 0.0
 
 
-def start(name: str, cfg: dict[str, Any], run: Path, core: int, seed: int) -> subprocess.Popen:
-    command = [
-        sys.executable, "-m", "sar.cli", "train", ENV, "--out", str(run), "--seed", str(seed),
-        "--steps", str(cfg["steps"]), "--n-envs", str(cfg["n_envs"]),
-        "--updates-per-step", str(cfg["updates_per_step"]), "--precision", cfg["precision"],
-        "--eval-every", str(cfg["eval_every"]), "--eval-episodes", str(EVAL_EPISODES),
-        "--checkpoint-every", "25000",
-    ]  # fmt: skip
+def start(config_path: Path, run: Path, core: int) -> subprocess.Popen:
     if (run / "config.yaml").is_file():
-        command.append("--resume")
-    run.mkdir(parents=True, exist_ok=True)
-    log = open(run.parent / f"{name}.log", "a")  # the child holds it
+        args = ["--config", str(run / "config.yaml"), "--resume"]
+    else:
+        args = ["--config", str(config_path), "--out", str(run)]
+    run.parent.mkdir(parents=True, exist_ok=True)
+    log = open(run.parent / f"{run.name}.log", "a")  # the child holds it
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     cores = sorted(os.sched_getaffinity(0))
     return subprocess.Popen(
-        command, stdout=log, stderr=log, env=env,
+        [sys.executable, "-m", "sar.cli", "train", *args, "--threads", "1"],
+        stdout=log, stderr=log, env=env,
         preexec_fn=lambda: os.sched_setaffinity(0, [cores[core % len(cores)]]),
     )  # fmt: skip
 
 
-def first_reaching(evals: list[dict[str, str]], target: float) -> dict[str, float] | None:
-    """The first of two evaluations in a row at or above ``target``."""
-    for r, following in pairwise(evals):
-        if min(float(r["eval/success_any"]), float(following["eval/success_any"])) >= target:
-            return {"time_s": float(r["time/train_s"]), "samples": int(r["step"])}
+# ------------------------------------------------------------- analysis (pure: evals rows in, numbers out)
+def level(evals: list[dict[str, str]], column: str, last: int = LEVEL_LAST) -> float:
+    values = [float(r[column]) for r in evals[-last:]]
+    return sum(values) / len(values)
+
+
+def first_holding(ys: list[float], target: float) -> int | None:
+    """Index of the first of two evaluations in a row at or above ``target`` (to float rounding: a level
+    is a mean of the very values it is compared with)."""
+    for i, (a, b) in enumerate(pairwise(ys)):
+        if min(a, b) >= target - 1e-9:
+            return i
     return None
 
 
-def success_at(evals: list[dict[str, str]], seconds: float) -> float | None:
-    """The last evaluated success at or before ``seconds`` of training."""
-    before = [r for r in evals if float(r["time/train_s"]) <= seconds]
-    return float(before[-1]["eval/success_any"]) if before else None
+def on_time_grid(evals: list[dict[str, str]], column: str, grid: np.ndarray) -> np.ndarray:
+    """The last evaluated value at or before each time of ``grid`` (NaN before the first)."""
+    t = np.array([float(r["time/train_s"]) for r in evals])
+    y = np.array([float(r[column]) for r in evals])
+    idx = np.searchsorted(t, grid, side="right") - 1
+    return np.where(idx >= 0, y[np.clip(idx, 0, None)], np.nan)
 
 
-def success_at_step(evals: list[dict[str, str]], step: int) -> float | None:
-    """The evaluated success at exactly ``step`` samples, if an evaluation fell there."""
-    return next((float(r["eval/success_any"]) for r in evals if int(r["step"]) == step), None)
+def summarise(runs: dict[str, dict[int, list[dict[str, str]]]], column: str) -> dict[str, Any]:
+    """Curves, levels and times per candidate (module docstring); ``runs[name][seed]`` = evals rows."""
+    from sar.report.stats import bootstrap_mean, curve_band
+
+    horizon = min(float(ev[-1]["time/train_s"]) for seeds in runs.values() for ev in seeds.values())
+    grid = np.linspace(0, horizon, 61)
+    out: dict[str, Any] = {}
+    for name, seeds in runs.items():
+        curves = [([float(r["step"]) for r in ev], [float(r[column]) for r in ev]) for ev in seeds.values()]
+        steps, mean, lo, hi = curve_band(curves)
+        at_step_time = [
+            float(np.mean([next(float(r["time/train_s"]) for r in ev if float(r["step"]) == s)
+                           for ev in seeds.values()]))
+            for s in steps
+        ]  # fmt: skip
+        timed = np.array([on_time_grid(ev, column, grid) for ev in seeds.values()])
+        at_time = [bootstrap_mean(col[~np.isnan(col)]) if (~np.isnan(col)).any() else None for col in timed.T]
+        final = bootstrap_mean([level(ev, column) for ev in seeds.values()])
+        out[name] = {
+            "seeds": sorted(seeds),
+            "curve": {
+                "samples": steps.tolist(),
+                "mean": mean.tolist(),
+                "lo": lo.tolist(),
+                "hi": hi.tolist(),
+                "train_s": at_step_time,
+            },
+            "curve_wall_clock": {
+                "train_s": grid.tolist(),
+                "mean": [e.value if e else None for e in at_time],
+                "lo": [e.lo if e else None for e in at_time],
+                "hi": [e.hi if e else None for e in at_time],
+            },
+            "final_level": {"mean": final.value, "lo": final.lo, "hi": final.hi, "n": final.n},
+            "samples_total": {str(s): int(ev[-1]["step"]) for s, ev in seeds.items()},
+            "train_s_total": {str(s): float(ev[-1]["time/train_s"]) for s, ev in seeds.items()},
+            "at_equal_wall_clock": {"train_s": horizon, **_estimate(at_time[-1])},
+        }
+    return out
 
 
-def level_comparison(curves: dict[str, list[dict[str, str]]], last: int = 3) -> dict[str, Any]:
-    """The reference's success level (the mean of its last ``last`` evaluations: single 100-episode
-    evaluations of one policy swing by +-0.1 here), when it first reached it (two evaluations in a row),
-    and when each other configuration first did, as a fraction of the reference's time."""
-    ref = curves["reference"]
-    level = sum(float(r["eval/success_any"]) for r in ref[-last:]) / min(last, len(ref))
-    reached = {name: first_reaching(c, level) for name, c in curves.items()}
-    ref_time = reached["reference"]["time_s"] if reached["reference"] else None
-    total = float(ref[-1]["time/train_s"])
-    return {
-        "level": level,
-        "how": f"mean of the reference's last {last} evaluations; reached: two in a row >= level",
-        "reached": reached,
-        "fraction_of_reference_time_to_level": {
-            name: (r["time_s"] / ref_time if r and ref_time else None) for name, r in reached.items()
-        },
-        "fraction_of_reference_total_time": {
-            name: (r["time_s"] / total if r else None) for name, r in reached.items()
-        },
-    }
+def _estimate(e: Any) -> dict[str, Any]:
+    return {"mean": e.value, "lo": e.lo, "hi": e.hi} if e else {"mean": None, "lo": None, "hi": None}
 
 
-def plot(curves: dict[str, list[dict[str, str]]], target: float, level: float, path: Path) -> None:
+def time_to(
+    summary: dict[str, Any], seeds: dict[int, list[dict[str, str]]], column: str, target: float
+) -> dict[str, Any]:
+    """Samples and wall-clock until the seed-mean curve holds ``target`` (two in a row), and per seed."""
+    c = summary["curve"]
+    i = first_holding(c["mean"], target)
+    per_seed = {}
+    for s, ev in seeds.items():
+        j = first_holding([float(r[column]) for r in ev], target)
+        per_seed[str(s)] = None if j is None else {"samples": int(ev[j]["step"]),
+                                                   "train_s": float(ev[j]["time/train_s"])}  # fmt: skip
+    mean = None if i is None else {"samples": int(c["samples"][i]), "train_s": c["train_s"][i]}
+    return {"target": target, "mean_curve": mean, "per_seed": per_seed}
+
+
+def worse_per_sample(mine: dict[str, Any], sac: dict[str, Any], after: int = AFTER) -> list[int]:
+    """Evaluation steps >= ``after`` where ``mine``'s band lies wholly below SAC's."""
+    a, b = mine["curve"], sac["curve"]
+    theirs = dict(zip(b["samples"], b["lo"], strict=True))
+    return [
+        int(s) for s, hi in zip(a["samples"], a["hi"], strict=True)
+        if s >= after and s in theirs and hi < theirs[s]
+    ]  # fmt: skip
+
+
+def compare(
+    runs: dict[str, dict[int, list[dict[str, str]]]],
+    column: str,
+    reference: list[dict[str, str]] | None = None,
+    reference_source: str | None = None,
+) -> dict[str, Any]:
+    """Everything the JSON reports but the configs: :func:`summarise`, then the times to SAC's level and to
+    the reference's, and the per-sample comparison with SAC."""
+    summary = summarise(runs, column)
+    result: dict[str, Any] = {"candidates": summary}
+    if "sac" in summary:
+        sac_level = summary["sac"]["final_level"]["mean"]
+        sac_time = time_to(summary["sac"], runs["sac"], column, sac_level)["mean_curve"]
+        totals = list(summary["sac"]["train_s_total"].values())
+        sac_s = sac_time["train_s"] if sac_time else float(np.mean(totals))
+        result["sac_level"] = {"level": sac_level, "train_s": sac_s, "reached_by_sac": sac_time is not None}
+        for name, s in summary.items():
+            s["to_sac_level"] = time_to(s, runs[name], column, sac_level)
+            reached = s["to_sac_level"]["mean_curve"]
+            s["fraction_of_sac_time"] = reached["train_s"] / sac_s if reached else None
+            s["worse_per_sample_than_sac"] = worse_per_sample(s, summary["sac"])
+    if reference is None and "reference" in runs:
+        reference, reference_source = runs["reference"][min(runs["reference"])], "this benchmark's run"
+    if reference:
+        ref_level = level(reference, column)
+        values = [float(r[column]) for r in reference]
+        j = first_holding(values, ref_level)
+        ref_s = float(reference[j]["time/train_s"]) if j is not None else float(reference[-1]["time/train_s"])
+        result["reference_level"] = {
+            "level": ref_level, "train_s": ref_s, "source": reference_source,
+            "how": "mean of its last 3 evaluations; its time: first two in a row at the level, else its "
+                   "whole training",
+        }  # fmt: skip
+        for name, s in summary.items():
+            s["to_reference_level"] = time_to(s, runs[name], column, ref_level)
+            reached = s["to_reference_level"]["mean_curve"]
+            s["fraction_of_reference_time"] = reached["train_s"] / ref_s if reached else None
+    return result
+
+
+def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
-    colours = {"reference": "0.35", "ours": "tab:blue", "ours_bf16": "tab:cyan"}
-    labels = {"reference": "reference: 1 env, 1 update/sample, fp32", "ours": "ours: 4 envs, 0.25, fp32",
-              "ours_bf16": "ours: 4 envs, 0.25, bf16 (presets' auto here)"}  # fmt: skip
-    for name, evals in curves.items():
-        t = [float(r["time/train_s"]) / 60 for r in evals]
-        n = [int(r["step"]) / 1e3 for r in evals]
-        s = [float(r["eval/success_any"]) for r in evals]
-        axes[0].plot(t, s, marker=".", color=colours[name], label=labels[name])
-        axes[1].plot(n, s, marker=".", color=colours[name], label=labels[name])
-    for ax, xlabel in zip(
-        axes, ("training wall-clock (minutes, one pinned core each)", "samples (thousands)"), strict=True
-    ):
-        ax.axhline(target, color="0.7", ls="--", lw=1, label=f"target {target:g}")
-        ax.axhline(level, color="0.35", ls=":", lw=1, label=f"reference's level {level:.2f}")
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
+    for k, (name, s) in enumerate(result["candidates"].items()):
+        colour = "0.35" if name == "reference" else f"C{k}"
+        label = f"{name} ({len(s['seeds'])} seeds)"
+        c = s["curve"]
+        axes[0].plot(np.array(c["samples"]) / 1e3, c["mean"], marker=".", color=colour, label=label)
+        axes[0].fill_between(np.array(c["samples"]) / 1e3, c["lo"], c["hi"], color=colour, alpha=0.2)
+        w = s["curve_wall_clock"]
+        t = np.array(w["train_s"]) / 60
+        mean = np.array([np.nan if v is None else v for v in w["mean"]], dtype=float)
+        lo = np.array([np.nan if v is None else v for v in w["lo"]], dtype=float)
+        hi = np.array([np.nan if v is None else v for v in w["hi"]], dtype=float)
+        axes[1].plot(t, mean, color=colour, label=label)
+        axes[1].fill_between(t, lo, hi, color=colour, alpha=0.2)
+    xlabels = ("samples (thousands)", "training wall-clock (minutes, one pinned core each)")
+    for ax, xlabel in zip(axes, xlabels, strict=True):
+        if "sac_level" in result:
+            ax.axhline(
+                result["sac_level"]["level"], color="C0", ls=":", lw=1, label="SAC quick default's level"
+            )
+        if "reference_level" in result:
+            ax.axhline(
+                result["reference_level"]["level"], color="0.35", ls="--", lw=1, label="reference's level"
+            )
         ax.set_xlabel(xlabel)
-        ax.set_ylabel(f"success, {EVAL_EPISODES} evaluation episodes")
-        ax.set_ylim(0, 1)
+        ax.set_ylabel(f"{task['label']}, {task['episodes']} evaluation episodes")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
-    fig.suptitle(f"Time to a result on {ENV}: reference configuration vs ours (1 seed each)", fontsize=11)
+    fig.suptitle(f"Time to a result on {task['env']}: mean over seeds, 95% bootstrap band", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     fig.savefig(path.with_suffix(".svg"))
 
 
 def main() -> None:
+    from sar.errors import SarError
     from sar.files import read_table
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument(
-        "--hours", type=float, default=2.0, help="the reference's training wall-clock at most"
-    )
-    parser.add_argument("--ours-hours", type=float, default=0.75, help="our default's training wall-clock")
-    parser.add_argument("--target", type=float, default=0.5)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--task", choices=sorted(TASKS), default="reorient8")
+    parser.add_argument("--algos", default="sac,crossq,simba", help="candidates, comma-separated")
+    parser.add_argument("--seeds", default="0,1,2")
+    parser.add_argument("--samples", type=int, default=300_000, help="samples per run at most")
+    parser.add_argument("--hours", type=float, default=None, help="training wall-clock per run at most")
+    parser.add_argument("--eval-every", type=int, default=25_000)
+    parser.add_argument("--eval-episodes", type=int, help="episodes per evaluation (hand 100, legs 20)")
+    parser.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)), help="runs at once")
+    parser.add_argument("--reference", type=Path, help="a reference run directory (its evals.csv)")
+    parser.add_argument("--report-only", action="store_true", help="train nothing; summarise what exists")
     args = parser.parse_args()
-    cfgs = configs()
-    budget = {name: (args.hours if name == "reference" else args.ours_hours) * 3600 for name in cfgs}
-    runs = {name: args.out / name for name in cfgs}
-    cores = {"reference": 0, "ours": 1, "ours_bf16": 1}  # ours, then its bf16 variant, on the second core
+    task = TASKS[args.task]
+    if args.eval_episodes:
+        task = {**task, "episodes": args.eval_episodes}
+    try:
+        names = [n.strip() for n in args.algos.split(",") if n.strip()]
+        seeds = [int(s) for s in args.seeds.split(",")]
+        configs = {
+            (n, s): run_config(n, task, s, args.samples, args.eval_every) for n in names for s in seeds
+        }
+    except (SarError, ValueError) as exc:
+        parser.error(str(exc))
+    budget = args.hours * 3600 if args.hours else float("inf")
+    runs = {key: args.out / key[0].replace(":", "_") / f"seed{key[1]}" for key in configs}
+    for (name, seed), cfg in configs.items():
+        path = args.out / "configs" / f"{name.replace(':', '_')}-seed{seed}.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cfg.save(path)
 
-    def reached(name: str) -> bool:
-        evals = read_table(runs[name] / "evals.csv")
-        return name == "reference" and first_reaching(evals, args.target) is not None
+    def finished(key: tuple[str, int]) -> bool:
+        return (runs[key] / "done.json").is_file() or trained_s(runs[key]) >= budget
 
-    def finished(name: str) -> bool:
-        done = (runs[name] / "done.json").is_file()
-        return reached(name) or trained_s(runs[name]) >= budget[name] or done
-
-    queues = {core: [n for n in cfgs if cores[n] == core and not finished(n)] for core in set(cores.values())}
-    procs: dict[str, subprocess.Popen] = {}
+    queue = [] if args.report_only else [k for k in configs if not finished(k)]
+    procs: dict[tuple[str, int], tuple[subprocess.Popen, int]] = {}
     stop = {"now": False}
     signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     failed = []
-    while any(queues.values()) or procs:
-        for core, queue in queues.items():
-            if queue and not any(cores[n] == core for n in procs) and not stop["now"]:
-                name = queue.pop(0)
-                procs[name] = start(name, cfgs[name], runs[name], core, args.seed)
+    print(f"time_to_result: {len(queue)} runs to train, {args.jobs} at once", file=sys.stderr)
+    while queue or procs:
+        busy = {slot for _, slot in procs.values()}
+        for slot in range(args.jobs):
+            if queue and slot not in busy and not stop["now"]:
+                key = queue.pop(0)
+                path = args.out / "configs" / f"{key[0].replace(':', '_')}-seed{key[1]}.yaml"
+                procs[key] = (start(path, runs[key], slot), slot)
+                busy.add(slot)
+                print(f"  start {key[0]} seed {key[1]} on core slot {slot}", file=sys.stderr)
         time.sleep(5)
-        for name, proc in list(procs.items()):
-            metrics = read_table(runs[name] / "metrics.csv")  # a row every 20 episodes: a fine-grained clock
-            spent = float(metrics[-1].get("time/train_s") or 0.0) if metrics else 0.0
+        for key, (proc, _) in list(procs.items()):
             if proc.poll() is not None:
                 if proc.returncode != 0:
-                    failed.append(name)
-                del procs[name]
-            elif stop["now"] or spent >= budget[name] or reached(name):
+                    failed.append(key)
+                del procs[key]
+            elif stop["now"] or trained_s(runs[key]) >= budget:
                 proc.send_signal(signal.SIGTERM)  # evaluates nothing more, checkpoints, exits
                 proc.wait()
-                del procs[name]
+                del procs[key]
         if stop["now"] and not procs:
             sys.exit("stopped; run the same command again to resume")
     if failed:
-        sys.exit(f"{', '.join(failed)} failed; see {args.out}/<name>.log")
-    curves = {name: read_table(run / "evals.csv") for name, run in runs.items()}
-    if not all(curves.values()):
-        sys.exit("a run has no evaluations yet; run the same command again")
-    horizon = min(float(c[-1]["time/train_s"]) for c in curves.values())
+        sys.exit(f"{', '.join(f'{n} seed {s}' for n, s in failed)} failed; see the .log beside each run")
+    evals: dict[str, dict[int, list[dict[str, str]]]] = {}
+    for (name, seed), run in runs.items():
+        rows = read_table(run / "evals.csv")
+        if rows:
+            evals.setdefault(name, {})[seed] = rows
+    if not evals:
+        sys.exit("no run has evaluations yet; run the same command again")
+    reference = read_table(args.reference / "evals.csv") if args.reference else None
     result = {
-        "env": ENV,
-        "target": args.target,
-        "hours": {"reference_at_most": args.hours, "ours and ours_bf16": args.ours_hours},
-        "configs": cfgs,
-        "reached": {name: first_reaching(c, args.target) for name, c in curves.items()},
-        "success_at_equal_wall_clock": {
-            "seconds": horizon,
-            **{name: success_at(c, horizon) for name, c in curves.items()},
-        },
-        "final": {
-            name: {k: c[-1][k] for k in ("step", "time/train_s", "eval/success_any")} if c else None
-            for name, c in curves.items()
-        },
-        "reference_level": level_comparison(curves),
-        "success_at_equal_samples": {
-            f"{n // 1000}k": {name: success_at_step(c, n) for name, c in curves.items()}
-            for n in (50_000, 100_000, 150_000, 200_000, 250_000)
-        },
-    }
+        "task": args.task, "env": task["env"], "metric": task["column"], "eval_episodes": task["episodes"],
+        "configs": {n: agent_for(n).to_dict() for n in names},
+        **compare(evals, task["column"], reference, str(args.reference) if args.reference else None),
+    }  # fmt: skip
     (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
-    plot(curves, args.target, result["reference_level"]["level"], args.out / "time_to_result.png")
+    plot(result, task, args.out / "time_to_result.png")
     print(json.dumps(result))
 
 

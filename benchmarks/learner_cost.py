@@ -1,0 +1,138 @@
+"""What one update and one sample cost per learner, side by side in one process (issue: "say which part of
+the cost stops it").
+
+    python benchmarks/learner_cost.py [--algos sac,tqc,crossq,simba] [--rounds 3] [--updates 50]
+
+Each candidate (names as in benchmarks/time_to_result.py: a learner with the quick presets' run settings,
+``NAME:U[:W]`` for U updates per sample and widths scaled by W) gets its agent on myoHandReorient8-v0 with
+4 envs, precision auto, one torch thread; 2,000 samples of random actions fill its buffer. Then, in
+``--rounds`` rounds that visit the candidates in turn (so a busy neighbour on the machine slows all alike),
+it times ``--updates`` gradient updates (batch 256) and 250 vector steps of collection without updates
+(the policy acting, the envs stepping, the buffer storing). Medians over rounds. Derived: samples per
+second at the candidate's updates per sample = 1 / (collect s per sample + updates per sample x s per
+update), and each one's ratio to ``sac``. Prints one JSON object (the last line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from dataclasses import replace
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+ENV = "myoHandReorient8-v0"
+
+
+def _agent(name: str) -> Any:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ttr", Path(__file__).parent / "time_to_result.py")
+    ttr = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ttr)  # type: ignore[union-attr]
+    return ttr.agent_for(name)
+
+
+def build(name: str) -> Any:
+    from sar.agents import Agent, make_vec_env
+    from sar.envs import make_env
+
+    cfg = replace(_agent(name), learning_starts=2000)
+    venv = make_vec_env([lambda: make_env(ENV)] * cfg.n_envs, cfg)
+    agent = Agent.create(cfg, venv, seed=0)
+    agent.model.learn(2000)  # random actions into the buffer (learning starts at 2000), no update yet
+    return agent
+
+
+def time_updates(agent: Any, n: int) -> float:
+    model = agent.model
+    model.policy.set_training_mode(True)
+    start = time.perf_counter()
+    model.train(gradient_steps=n, batch_size=model.batch_size)
+    return (time.perf_counter() - start) / n
+
+
+def time_collection(agent: Any, steps: int = 250) -> float:
+    """Seconds per sample of acting + env stepping + storing, no updates."""
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+
+    model = agent.model
+    model.policy.set_training_mode(False)
+    callback = CallbackList([])
+    callback.init_callback(model)
+    start = time.perf_counter()
+    model.collect_rollouts(
+        model.env, callback, TrainFreq(steps, TrainFrequencyUnit.STEP), model.replay_buffer,
+        learning_starts=0,
+    )  # fmt: skip
+    return (time.perf_counter() - start) / (steps * model.n_envs)
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine()
+
+
+def main() -> None:
+    import torch
+
+    from sar.agents import resolve_precision
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algos", default="sac,tqc,crossq,simba")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--updates", type=int, default=50)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    names = [n.strip() for n in args.algos.split(",") if n.strip()]
+    agents = {n: build(n) for n in names}
+    for agent in agents.values():  # warm-up: first calls allocate
+        time_updates(agent, 3)
+    update: dict[str, list[float]] = {n: [] for n in names}
+    collect: dict[str, list[float]] = {n: [] for n in names}
+    for _ in range(args.rounds):
+        for n, agent in agents.items():
+            update[n].append(time_updates(agent, args.updates))
+            collect[n].append(time_collection(agent))
+    result: dict[str, Any] = {
+        "env": ENV,
+        "machine": {"cpu": _cpu_model(), "cores": len(os.sched_getaffinity(0)),
+                    "torch": version("torch"), "stable_baselines3": version("stable-baselines3"),
+                    "sb3_contrib": version("sb3-contrib"), "torch_threads": torch.get_num_threads()},
+        "rounds": args.rounds, "updates_per_round": args.updates, "candidates": {},
+    }  # fmt: skip
+    for n, agent in agents.items():
+        cfg = agent.config
+        u, c = statistics.median(update[n]), statistics.median(collect[n])
+        params = sum(p.numel() for p in agent.model.policy.parameters())  # target critics included
+        result["candidates"][n] = {
+            "algo": cfg.algo.value, "net_arch": list(cfg.net_arch), "critic_arch": list(cfg.critic_arch),
+            "precision": resolve_precision(cfg.precision).value, "updates_per_sample": cfg.updates_per_step,
+            "parameters": params, "update_ms": round(u * 1e3, 2), "collect_ms_per_sample": round(c * 1e3, 3),
+            "samples_per_s": round(1 / (c + cfg.updates_per_step * u), 1),
+            "update_share_of_time": round(cfg.updates_per_step * u / (c + cfg.updates_per_step * u), 3),
+        }  # fmt: skip
+    if "sac" in result["candidates"]:
+        base = result["candidates"]["sac"]
+        for r in result["candidates"].values():
+            r["update_cost_vs_sac"] = round(r["update_ms"] / base["update_ms"], 2)
+            r["samples_per_s_vs_sac"] = round(r["samples_per_s"] / base["samples_per_s"], 3)
+    if args.out:
+        args.out.write_text(json.dumps(result, indent=1))
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
