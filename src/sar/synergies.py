@@ -252,12 +252,8 @@ class SynergyBasis:
         components = pca.components_[:n]
         scores = (data - pca.mean_) @ components.T
 
-        ica = FastICA(n_components=n, whiten=whiten, random_state=seed, max_iter=max_iter, tol=tol)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", ConvergenceWarning)
-            sources = ica.fit_transform(scores)
-        converged = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
-        if not converged:
+        ica = _fit_ica(scores, n, whiten, seed, max_iter, tol)
+        if not ica.converged and ica.fallback is None:
             # The span (and so decode/encode) is exact regardless; only the rotation inside it is not
             # a fixed point of FastICA. Near-Gaussian data (random play) often does this.
             warnings.warn(
@@ -267,7 +263,17 @@ class SynergyBasis:
                 SynergyFitWarning,
                 stacklevel=2,
             )
-        mixing, unmixing = ica.mixing_, ica.components_
+        if ica.fallback is not None:
+            worst = max(a["rotation_condition"] or np.inf for a in ica.attempts)
+            warnings.warn(
+                f"FastICA returned a near-singular unmixing for seeds {[a['seed'] for a in ica.attempts]} "
+                f"(rotation condition up to {worst:.1e}): decode would not span {n} dimensions; the basis "
+                "uses the whitened PCA components instead (header: ica_fallback). Record more (or more "
+                "varied) frames, or fewer synergies.",
+                SynergyFitWarning,
+                stacklevel=2,
+            )
+        sources, mixing, unmixing, converged = ica.sources, ica.mixing, ica.unmixing, ica.converged
 
         # Order sources by the variance they account for in the full space; largest muscle weight positive.
         patterns = mixing.T @ components  # (N x M): one muscle pattern per unit source
@@ -283,7 +289,7 @@ class SynergyBasis:
         return cls(
             pca_mean=pca.mean_.copy(),
             pca_components=components.copy(),
-            ica_mean=np.asarray(ica.mean_, dtype=np.float64).copy(),
+            ica_mean=ica.mean.copy(),
             ica_mixing=np.ascontiguousarray(mixing),
             ica_unmixing=np.ascontiguousarray(unmixing),
             source_min=scaler.data_min_.copy(),
@@ -294,8 +300,12 @@ class SynergyBasis:
             info={
                 "fit_seed": int(seed),
                 "whiten": whiten,
-                "ica_iterations": int(ica.n_iter_),
+                "ica_iterations": ica.iterations,
                 "ica_converged": converged,
+                "ica_seed": ica.seed,
+                "ica_fallback": ica.fallback,
+                "unmixing_condition": float(np.linalg.cond(unmixing)),
+                "ica_attempts": ica.attempts,
                 "frames": int(frames),
                 "sklearn_version": sklearn.__version__,
                 "source": dict(source or {}),
@@ -459,3 +469,64 @@ class SynergyBasis:
             and self.decoding is other.decoding
             and all(np.array_equal(getattr(self, k), getattr(other, k)) for k in _ARRAYS)
         )
+
+
+MAX_ROTATION_CONDITION = 1e6
+"""FastICA's unmixing of PCA scores is a whitening (scale) times a rotation; the rotation's condition number
+is 1 for a healthy fit (sources are uncorrelated), and this large only when the unmixing has collapsed."""
+ICA_RETRIES = 3
+"""Seeds tried after ``seed`` when FastICA's unmixing is near-singular, before the PCA-whitening fallback."""
+
+
+@dataclass(frozen=True)
+class _Ica:
+    sources: np.ndarray
+    mixing: np.ndarray
+    unmixing: np.ndarray
+    mean: np.ndarray
+    iterations: int
+    converged: bool
+    seed: int | None
+    fallback: str | None
+    attempts: list[dict[str, Any]]
+
+
+def rotation_condition(unmixing: np.ndarray, scores: np.ndarray) -> float:
+    """Condition number of ``unmixing`` with the scores' scale taken out (``unmixing @ diag(std)``): 1 when
+    the unmixing is a whitening times a rotation, huge when a source has collapsed onto others (the
+    rank-19-of-20 unmixing MyoSuite 3.0.0's SAR module returns; issue 20)."""
+    if not np.all(np.isfinite(unmixing)):
+        return float("inf")
+    return float(np.linalg.cond(unmixing * scores.std(axis=0)[None, :]))
+
+
+def _fit_ica(
+    scores: np.ndarray, n: int, whiten: str, seed: int, max_iter: int, tol: float, retries: int = ICA_RETRIES
+) -> _Ica:
+    """FastICA on the PCA scores, checked (:func:`rotation_condition`); a near-singular unmixing is
+    refitted with the next seeds and, if all are, replaced by the whitened PCA scores themselves
+    (``unmixing = diag(1 / std)``: exact, and spanning all ``n`` dimensions, but not independent)."""
+    attempts = []
+    for attempt in range(retries + 1):
+        ica = FastICA(n_components=n, whiten=whiten, random_state=seed + attempt, max_iter=max_iter, tol=tol)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ConvergenceWarning)
+            warnings.simplefilter("ignore", RuntimeWarning)  # overflow in a collapsing fit: judged below
+            sources = ica.fit_transform(scores)
+        converged = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
+        condition = rotation_condition(ica.components_, scores)
+        if condition <= MAX_ROTATION_CONDITION:
+            return _Ica(
+                sources, ica.mixing_, ica.components_, np.asarray(ica.mean_, dtype=np.float64),
+                int(ica.n_iter_), converged, seed + attempt, None, attempts,
+            )  # fmt: skip
+        attempts.append(
+            {"seed": seed + attempt, "rotation_condition": condition if np.isfinite(condition) else None,
+             "converged": converged}
+        )  # fmt: skip
+    mean = scores.mean(axis=0)
+    std = scores.std(axis=0)
+    return _Ica(
+        (scores - mean) / std, np.diag(std), np.diag(1.0 / std), mean, 0, True, None, "pca-whitening",
+        attempts,
+    )  # fmt: skip
