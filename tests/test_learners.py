@@ -99,9 +99,8 @@ def test_simba_networks_are_residual_blocks_with_layer_norm():
 def test_a_learner_trains_through_synergies_checkpoints_resumes_exactly_and_evaluates(
     algo, tmp_path, monkeypatch
 ):
-    from stable_baselines3.common.save_util import load_from_pkl
-
     import sar.callbacks
+    from sar.checkpoints import buffer_size
     from sar.runs import evaluate_run
     from sar.train import RunInterrupted, checkpoint_step, train
 
@@ -127,12 +126,12 @@ def test_a_learner_trains_through_synergies_checkpoints_resumes_exactly_and_eval
     saved = Agent.load(run / "checkpoint", TrainConfig.load(run / "config.yaml").agent, None)
     assert type(saved.model).__name__ == {Algo.CROSSQ: "CrossQ", Algo.SIMBA: "SAC", Algo.TQC: "TQC"}[algo]
     assert saved.model.num_timesteps == step
-    assert load_from_pkl(run / "checkpoint" / "replay_buffer.pkl").size() == step  # every sample, once
+    assert buffer_size(run / "checkpoint") == step  # every sample, once
 
     train(cfg, run, resume=True)
     final = Agent.load(run / "final", cfg.agent, None)
     assert final.model.num_timesteps == 400
-    assert load_from_pkl(run / "final" / "replay_buffer.pkl").size() == 400
+    assert buffer_size(run / "final") == 400
     assert TrainConfig.load(run / "config.yaml").agent == replace(cfg.agent, precision="fp32")
     result = evaluate_run(run, episodes=2)
     assert len(result.episodes) == 2 and result.metric == "success"

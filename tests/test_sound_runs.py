@@ -125,9 +125,9 @@ def test_rl_curr_trains_with_its_own_settings_not_the_play_models(tmp_path):
     assert (model.train_freq.frequency, model.gradient_steps) == (2, 1)
     assert model.learning_rate(1.0) == pytest.approx(5e-4)
     assert model.seed == agent_seed(5) and model.num_timesteps == 300
-    from stable_baselines3.common.save_util import load_from_pkl
+    from sar.checkpoints import buffer_size
 
-    assert load_from_pkl(run / "final" / "replay_buffer.pkl").size() == 600  # play's 300 and its own
+    assert buffer_size(run / "final") == 600  # play's 300 and its own
     with pytest.raises(ValueError, match="RL\\+Curr continues those networks"):
         train(replace(config, agent=replace(mine, net_arch=(64, 64))), tmp_path / "curr-wide")
 

@@ -143,10 +143,11 @@ def test_kill_9_then_resume_continues_from_the_checkpoint(tmp_path):
     final = Agent.load(run / "final", cfg.agent, None)
     assert final.model.num_timesteps == 1200
     # the checkpointed buffer came back: it holds every sample (capacity 5000), none lost, none repeated
-    from stable_baselines3.common.save_util import load_from_pkl
+    from sar.checkpoints import buffer_size
 
-    assert load_from_pkl(run / "final" / "replay_buffer.pkl").size() == 1200
-    assert (run / "checkpoint" / "rng.pkl").is_file()
+    assert buffer_size(run / "final") == 1200
+    assert (run / "checkpoint" / "rng.json").is_file()
+    assert not list(run.rglob("*.pkl"))  # nothing pickled
     assert json.loads((run / "done.json").read_text())["wall_clock_s"] > 0
     again = subprocess.run(
         [sys.executable, "-m", "sar.cli", *TRAIN, "--config", str(run / "config.yaml"), "--out", str(run)],
@@ -222,12 +223,11 @@ def test_rng_states_come_back_from_a_checkpoint(tmp_path):
     import numpy as np
     import torch
 
+    from sar.files import write_json_atomically
     from sar.rundir import restore_rng_state, rng_state
 
     agent = _echo_agent()
-    import pickle
-
-    (tmp_path / "rng.pkl").write_bytes(pickle.dumps(rng_state(agent)))
+    write_json_atomically(tmp_path / "rng.json", rng_state(agent))  # JSON values only, no pickle
 
     def draws():
         return (
@@ -238,7 +238,7 @@ def test_rng_states_come_back_from_a_checkpoint(tmp_path):
         )
 
     first = draws()
-    restore_rng_state(agent, tmp_path / "rng.pkl")
+    restore_rng_state(agent, tmp_path)
     assert draws() == first
 
 

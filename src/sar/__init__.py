@@ -11,6 +11,7 @@ from sar import realobjs as _realobjs
 from sar import robots as _robots
 from sar.activations import ActivationSet, Probe, probe_for, record_activations
 from sar.actuation import ActionTransform, probe_transform
+from sar.export import ExportedPolicy, load_policy
 from sar.synergies import Decoding, Space, SynergyBasis, n_for_vaf, vaf_curve
 from sar.wrappers import SynergyActionWrapper, blend
 
@@ -24,12 +25,14 @@ __all__ = [
     "ActionTransform",
     "ActivationSet",
     "Decoding",
+    "ExportedPolicy",
     "Probe",
     "Space",
     "SynergyActionWrapper",
     "SynergyBasis",
     "__version__",
     "blend",
+    "load_policy",
     "n_for_vaf",
     "probe_for",
     "probe_transform",

@@ -340,13 +340,15 @@ class Agent:
 
     # ------------------------------------------------------------------ files
     def save(self, directory: str | Path, *, replay_buffer: bool = True) -> Path:
-        """Write ``model.zip``, ``obs_norm.npz`` and (optionally) ``replay_buffer.pkl`` into ``directory``."""
+        """Write ``model.zip``, ``obs_norm.npz`` and (optionally) ``replay_buffer.npz`` into ``directory``."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         self.model.save(directory / "model.zip")
         save_normalizer(self.normalizer, directory / "obs_norm.npz")
         if replay_buffer:
-            self.model.save_replay_buffer(directory / "replay_buffer.pkl")
+            from sar.checkpoints import BUFFER, save_buffer
+
+            save_buffer(self.model.replay_buffer, directory / BUFFER)
         return directory
 
     @classmethod
@@ -368,8 +370,10 @@ class Agent:
         if venv is None:
             return cls(model, config, FrozenNormalizer.load(directory / "obs_norm.npz"))
         load_normalizer(venv, directory / "obs_norm.npz")
-        if replay_buffer and (directory / "replay_buffer.pkl").is_file():
-            model.load_replay_buffer(directory / "replay_buffer.pkl")
+        if replay_buffer:
+            from sar.checkpoints import load_saved_buffer
+
+            load_saved_buffer(model, directory)
         return cls(model, config, venv)
 
 

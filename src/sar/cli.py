@@ -442,10 +442,14 @@ def eval_(
     ] = None,
 ) -> None:
     """Evaluate a run's policy (with its saved normaliser and action wrapper); JSON to RUN/eval/<env>.json.
-    A deterministic policy's episodes are split across --workers processes with the records of one."""
+    A deterministic policy's episodes are split across --workers processes with the records of one. RUN may
+    also be a policy file from `sar export` (JSON beside it: <file>.<env>.json)."""
     from sar.evalpool import available_cores
     from sar.runs import Run, evaluate_run
 
+    if run.suffix == ".safetensors":
+        _eval_exported(run, env, episodes, seed)
+        return
     opened_run = Run.open(run)
     for name in env or [opened_run.config.env_id]:
         result = evaluate_run(
@@ -621,9 +625,43 @@ def claims(
     _echo(as_markdown(claims_table(find_experiments(results))).rstrip())
 
 
+def _eval_exported(path: Path, envs: list[str] | None, episodes: int, seed: int) -> None:
+    from sar.evaluate import evaluate
+    from sar.export import load_policy
+
+    policy = load_policy(path)
+    for name in envs or [policy.env_id]:
+        env_id = _env_id(name)
+        env = policy.make_env(env_id)
+        try:
+            result = evaluate(policy, env, episodes, seed, progress=sys.stderr.isatty())
+        finally:
+            env.close()
+        out = result.save(path.with_name(f"{path.name}.{env_id}.json"))
+        summary = ", ".join(f"{k.removeprefix('eval/')} {v:.4g}" for k, v in result.summary().items())
+        _echo(f"{env_id}: {summary}")
+        _echo(f"saved {out}")
+
+
+@app.command()
+def export(
+    run: Annotated[Path, typer.Argument(help="a run directory (from sar train / play / run)")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="the policy file, .safetensors")],
+    checkpoint: Annotated[bool, typer.Option(help="the latest checkpoint instead of final/")] = False,
+) -> None:
+    """Write a run's deterministic policy as one pickle-free file to share: actor weights, normaliser,
+    synergy basis and phi, env id (safetensors). `sar eval`, `sar video` and sar.load_policy read it."""
+    from sar.export import export_run
+
+    path = export_run(run, output, which="checkpoint" if checkpoint else "final")
+    _echo(f"saved {path} ({path.stat().st_size / 1e6:.1f} MB): load it with sar.load_policy({str(path)!r})")
+
+
 @app.command()
 def video(
-    run_dir: Annotated[Path, typer.Argument(help="a run directory (the --out of `sar train`)")],
+    run_dir: Annotated[
+        Path, typer.Argument(help="a run directory (the --out of `sar train`) or a `sar export` file")
+    ],
     out: Annotated[Path, typer.Option("-o", "--out", help="video file, .mp4 (H.264) or .webm (VP9)")],
     task: Annotated[str | None, typer.Option(help="env id or task name (default: the run's own)")] = None,
     episodes: Annotated[int, typer.Option(min=1)] = 3,

@@ -1,7 +1,8 @@
 """A run directory on disk: checkpoints, the run's own basis, its tables, its lock, its clock.
 
-Layout (written by :func:`sar.train.train`): ``config.yaml``; ``checkpoint/`` (model with its optimisers
-and step counter, normaliser, replay buffer, RNG states, ``state.json`` last); ``synergies.npz`` (SAR-RL:
+Layout (written by :func:`sar.train.train`): ``config.yaml``; ``checkpoint/`` and ``checkpoint.1/`` (the
+newest two: model with its optimisers and step counter, normaliser, replay buffer, RNG states, state.json,
+and the manifest last; :mod:`sar.checkpoints`); ``synergies.npz`` (SAR-RL:
 the copy of the basis the run trains and is scored on); ``metrics.csv``, ``evals.csv``,
 ``contributions.csv``; ``tb/``; and, when finished, ``final/`` and ``done.json``.
 """
@@ -13,8 +14,6 @@ import functools
 import hashlib
 import json
 import os
-import pickle
-import random
 import shutil
 import time
 from collections.abc import Iterator
@@ -22,8 +21,17 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
+from sar.checkpoints import (  # noqa: F401  (the run directory's checkpoint API, from one place)
+    BUFFER,
+    NEWEST,
+    checkpoint_step,
+    recover_checkpoint,
+    restore_rng_state,
+    rng_state,
+    save_checkpoint,
+    select_checkpoint,
+    write_manifest,
+)
 from sar.errors import RunBusy
 from sar.files import drop_rows_after, read_table
 
@@ -133,97 +141,23 @@ def drop_records_after(run_dir: Path, step: int) -> None:
         drop_rows_after(run_dir / table, step)
 
 
-# ------------------------------------------------------------------------------------------- RNG states
-def rng_state(agent: Agent) -> dict[str, Any]:
-    """The torch, numpy, python and action-space RNG states of a training agent."""
-    import torch
-
-    venv = agent.model.get_env()
-    spaces = [agent.model.action_space, *[env.action_space for env in venv.unwrapped.envs]]
-    return {
-        "torch": torch.get_rng_state(),
-        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-        "numpy": np.random.get_state(),  # noqa: NPY002 (SB3 and gymnasium may draw from it)
-        "python": random.getstate(),
-        "action_spaces": [space.np_random.bit_generator.state for space in spaces],
-    }
-
-
-def restore_rng_state(agent: Agent, path: Path) -> None:
-    """Put back what :func:`rng_state` saved (checkpoints written before RNG saving have no file)."""
-    if not path.is_file():
-        return
-    import torch
-
-    with path.open("rb") as f:
-        state = pickle.load(f)  # our own file, written by save_checkpoint
-    torch.set_rng_state(state["torch"])
-    if state.get("cuda") is not None and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state["cuda"])
-    np.random.set_state(state["numpy"])  # noqa: NPY002
-    random.setstate(state["python"])
-    venv = agent.model.get_env()
-    spaces = [agent.model.action_space, *[env.action_space for env in venv.unwrapped.envs]]
-    for space, saved in zip(spaces, state["action_spaces"], strict=True):
-        space.np_random.bit_generator.state = saved
-
-
 # ------------------------------------------------------------------------------------------ checkpoints
-def save_checkpoint(run_dir: Path, agent: Agent, config: TrainConfig, clock: Clock | None = None) -> None:
-    """Write the checkpoint atomically: into checkpoint.tmp, then swap it in."""
-    tmp, final, old = run_dir / "checkpoint.tmp", run_dir / "checkpoint", run_dir / "checkpoint.old"
-    for stale in (tmp, old):
-        if stale.exists():
-            shutil.rmtree(stale)
-    agent.save(tmp, replay_buffer=config.keep_replay_buffer)
-    with (tmp / "rng.pkl").open("wb") as f:
-        pickle.dump(rng_state(agent), f)
-    # state.json last: a checkpoint directory holding it is complete.
-    state = {
-        "num_timesteps": int(agent.model.num_timesteps),
-        "elapsed_s": round(clock.elapsed(), 1) if clock else 0.0,
-        "eval_s": round(clock.eval_s, 3) if clock else 0.0,
-    }
-    (tmp / "state.json").write_text(json.dumps(state))
-    if final.exists():
-        final.rename(old)
-    tmp.rename(final)
-    if old.exists():
-        shutil.rmtree(old)
-
-
 def save_final(run_dir: Path, agent: Agent, config: TrainConfig) -> None:
     """``final/``: the model and normaliser, and the replay buffer hard-linked from the checkpoint just
-    written at the same step (pickling a 300k-transition buffer again costs seconds and 0.5 GB of disk)."""
+    written at the same step (writing a 300k-transition buffer again costs seconds and 0.5 GB of disk)."""
     final = run_dir / "final"
     agent.save(final, replay_buffer=False)
     # Safe because checkpoints are never written in place (save_checkpoint builds checkpoint.tmp and renames
     # it): the linked file is not changed after this.
     if not config.keep_replay_buffer:
         return
-    source, target = run_dir / "checkpoint" / "replay_buffer.pkl", final / "replay_buffer.pkl"
+    source, target = run_dir / NEWEST / BUFFER, final / BUFFER
     target.unlink(missing_ok=True)
     try:
         os.link(source, target)
     except OSError:  # a file system without hard links
         shutil.copy2(source, target)
-
-
-def recover_checkpoint(run_dir: Path) -> None:
-    """After a kill between the two renames of :func:`save_checkpoint`, put the newest complete one back."""
-    final = run_dir / "checkpoint"
-    if final.exists():
-        return
-    for candidate in (run_dir / "checkpoint.tmp", run_dir / "checkpoint.old"):
-        if (candidate / "state.json").is_file():
-            candidate.rename(final)
-            return
-
-
-def checkpoint_step(run_dir: Path) -> int | None:
-    """Samples done at the last checkpoint of ``run_dir``, or None."""
-    state = Path(run_dir) / "checkpoint" / "state.json"
-    return int(json.loads(state.read_text())["num_timesteps"]) if state.is_file() else None
+    write_manifest(final)
 
 
 # ------------------------------------------------------------------------- what a result scored (item 7)

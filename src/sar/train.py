@@ -35,6 +35,7 @@ from sar.agents import (
     resolve_device,
 )
 from sar.callbacks import Progress, Stop, log_losses_to_tensorboard
+from sar.checkpoints import load_saved_buffer
 from sar.envs import make_env
 from sar.errors import RunInterrupted, SarError
 from sar.files import write_json_atomically
@@ -50,6 +51,7 @@ from sar.rundir import (
     restore_rng_state,
     save_checkpoint,
     save_final,
+    select_checkpoint,
 )
 from sar.seeding import agent_seed, env_seeds
 from sar.synergies import SynergyBasis
@@ -195,12 +197,12 @@ def start_agent(
     ckpt = run_dir / "checkpoint"
     if resuming:
         agent = Agent.load(ckpt, cfg, venv, replay_buffer=config.keep_replay_buffer)
-        restore_rng_state(agent, ckpt / "rng.pkl")
+        restore_rng_state(agent, ckpt)
     elif config.method is Method.CURR:
         source = Path(config.init_from) / "final"  # type: ignore[arg-type]
         agent = Agent.continue_from(source, cfg, venv, seed=agent_seed(config.seed))
-        if config.keep_replay_buffer and (source / "replay_buffer.pkl").is_file():
-            agent.model.load_replay_buffer(source / "replay_buffer.pkl")
+        if config.keep_replay_buffer:
+            load_saved_buffer(agent.model, source)
     else:
         agent = Agent.create(cfg, venv, seed=agent_seed(config.seed))
     seed_vec_env(venv, seeds)
@@ -211,7 +213,10 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
     config.save(run_dir / "config.yaml")
     if basis is not None and not (run_dir / KEPT_BASIS).is_file():
         basis.save(run_dir / KEPT_BASIS)  # the run keeps the basis it was trained with
-    recover_checkpoint(run_dir)
+    if resume:
+        select_checkpoint(run_dir)  # the newest good one; damaged ones named and set aside
+    else:
+        recover_checkpoint(run_dir)
     resuming = resume and checkpoint_step(run_dir) is not None
     if resuming:
         drop_records_after(run_dir, checkpoint_step(run_dir))  # type: ignore[arg-type]

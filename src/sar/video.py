@@ -141,9 +141,14 @@ def record_video(
     _check_output(out)
     if episodes < 1:
         raise SarError("--episodes must be at least 1")
-    run = run if isinstance(run, Run) else Run.open(run)
-    policy = run.policy(which)
-    env = run.make_env(env_id)
+    if str(run).endswith(".safetensors"):  # a policy exported by `sar export`
+        from sar.export import load_policy
+
+        run = load_policy(run)
+        policy, env, own_env = run, run.make_env(env_id), run.env_id
+    else:
+        run = run if isinstance(run, Run) else Run.open(run)
+        policy, env, own_env = run.policy(which), run.make_env(env_id), run.config.env_id
     camera = Camera(env, width, height)
     stride, fps = _stride(env)
     frames: list[np.ndarray] = []
@@ -170,7 +175,7 @@ def record_video(
         camera.close()
         env.close()
     _write(out, frames, fps)
-    recorded = env_id or run.config.env_id
+    recorded = env_id or own_env
     return {"path": str(out), "env_id": recorded, "frames": len(frames), "fps": fps, "episodes": record}
 
 
