@@ -74,3 +74,17 @@ def test_the_committed_results_in_the_claims_table(legacy_results):
     assert {c.key for c in untested(rows)} == {"legs-flat", "legs-rough", "legs-transfer"}
     text = as_markdown(rows)
     assert "Verdict rule" in text and "Not tested yet" in text and "MyoLegs on flat ground" in text
+
+
+def test_an_evaluation_of_one_repeated_episode_is_said_to_have_no_interval(tmp_path):
+    import shutil
+
+    # the campaign's legs runs: on myoLegWalk-v0 every reset is alike, so 50 deterministic episodes are one
+    shutil.copytree(
+        Path(__file__).parents[1] / "docs/results/locomotion-quick", tmp_path / "locomotion-quick"
+    )
+    rows = {r.claim.key: r for r in claims_table(find_experiments(tmp_path))}
+    flat = [r for r in rows.values() if "flat" in r.claim.text]
+    rough = [r for r in rows.values() if "rough" in r.claim.text and "zero-shot" in r.claim.text]
+    assert flat and flat[0].verdict.endswith("so its interval is a point")
+    assert rough and "interval is a point" not in rough[0].verdict  # 50 distinct rough-terrain episodes

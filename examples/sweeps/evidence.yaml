@@ -5,7 +5,7 @@
 #   kill -INT <pid>                                        # stops cleanly: running phases checkpoint
 # Presets are never changed mid-campaign (rerun what used an old one). All runs are SAC as the presets ship
 # it. Estimated cost (the quick agent at ~120 samples/s per core, evaluations extra): item 1 ~3.5, item 2
-# ~12, item 3 ~18, item 4 ~14 core-hours; about 48 core-hours in all.
+# ~12, item 3 ~18, item 4 ~14, item 5 ~17 core-hours; about 65 core-hours in all.
 name: evidence
 out: ~/sar-results
 order: file                     # items in the order below: each lands before the next takes a free core
@@ -40,5 +40,11 @@ runs:
     preset: quick
     seeds: [0, 1, 2]
     phi: [0.0, 1.0]
-  # 5. and 6. the legs beyond item 1 (seeds 1, 2 at quick, or a medium budget, then the four transfer
-  # terrains) are added here once item 1 says which
+  # 5. no method walked at quick (item 1: -0.97 to -1.97 m on flat ground, docs/results.md), so seed 0 at
+  # the medium budget (16 envs x 0.25 updates per sample, play and train 1.5M, RL-E2E 3M): ~17 core-hours
+  - experiment: locomotion
+    preset: medium
+    seeds: [0]
+    methods: [sar, e2e, curr]
+    transfer: false
+  # 6. the four transfer terrains (hilly, stairs, rough, diagonal) at medium, added once item 5 says it walks

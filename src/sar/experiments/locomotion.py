@@ -42,6 +42,23 @@ LOCOMOTION = Recipe(
                 "about 2 h per run on one core"
             ),
         ),
+        "medium": Budget(
+            play=1_500_000,
+            train=1_500_000,
+            transfer=500_000,
+            agent=AgentConfig(n_envs=16, updates_per_step=0.25, precision="auto"),
+            checkpoint_every=50_000,
+            curve_every=100_000,
+            curve_episodes=10,
+            activation_episodes=200,
+            eval_episodes=50,
+            why=(
+                "none of play, SAR-RL or RL-E2E walked at quick (evidence campaign item 1: -0.97 to -1.97 m "
+                "on flat ground); MyoSuite users report RL-E2E reaching ~1e4 return at 3M samples with 16 "
+                "envs at 0.25 updates per sample, so the paper's play and train samples (1.5M each, RL-E2E "
+                "3M) with that agent: ~7.5M samples, ~17 core-hours at ~120 samples/s per core"
+            ),
+        ),
         "paper": Budget(
             play=1_500_000,
             train=1_500_000,

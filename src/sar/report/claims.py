@@ -202,6 +202,20 @@ def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[n
     return found
 
 
+def _repeated_episodes(experiment: Experiment, claim: Claim, methods: Sequence[str]) -> bool:
+    """Whether some policy's evaluation on the claim's cells was one episode repeated (a deterministic
+    policy on an env whose resets are all alike, e.g. myoLegWalk-v0): its interval over episodes is then
+    a point and says nothing about the spread."""
+    for seed in experiment.seeds:
+        for method in methods:
+            for role, env in claim.cells:
+                run = _run_for(experiment.runs, seed, method, role, env)
+                result = run.evals.get(env) if run is not None else None
+                if result is not None and len(result.episodes) > 1 and result.distinct_episodes == 1:
+                    return True
+    return False
+
+
 def _run_for(runs: Sequence[RunRecord], seed: int, method: str, role: str, env: str) -> RunRecord | None:
     for run in runs:
         if run.seed != seed or run.method != method or run.variant or run.role != role:
@@ -357,6 +371,8 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
         name += f", {experiment.preset}: {max(samples):,} samples"
     per_seed = {s: _mean_over_cells(c) for s, c in sar.items()}
     judged = verdict(claim, estimate, comparisons)
+    if _repeated_episodes(experiment, claim, ["sar", *[c.baseline for c in comparisons]]):
+        judged += "; each evaluation was one episode repeated (identical resets), so its interval is a point"
     return ClaimRow(claim, name, sorted(sar), estimate, per_seed, comparisons, judged)
 
 
