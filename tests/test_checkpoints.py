@@ -73,6 +73,7 @@ def _check_finished_cleanly(run: Path, steps: int) -> None:
     assert buffer_size(run / "final") == steps
     metric_steps = [int(r["step"]) for r in read_table(run / "metrics.csv")]
     assert metric_steps == sorted(set(metric_steps))  # no step logged twice
+    assert [p.name for p in checkpoint_dirs(run)] == ["checkpoint"]  # a finished run keeps the newest only
 
 
 @pytest.mark.myosuite

@@ -171,6 +171,15 @@ def _rotate(run_dir: Path, tmp: Path, keep: int) -> None:
     tmp.rename(run_dir / NEWEST)
 
 
+def prune_finished(run_dir: Path) -> None:
+    """A finished run keeps only its newest checkpoint (``final/`` links its replay buffer, and ``sar eval
+    --checkpoint`` reads it): the older ones were there to resume from. A damaged one stays for a look."""
+    run_dir = Path(run_dir)
+    for path in [*checkpoint_dirs(run_dir)[1:], run_dir / f"{NEWEST}.tmp"]:
+        if path.is_dir():
+            shutil.rmtree(path)
+
+
 # ------------------------------------------------------------------------------------- verifying, choosing
 def verify(directory: Path) -> str | None:
     """What is wrong with a checkpoint directory, in a few words, or None when it is good."""

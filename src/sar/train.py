@@ -35,7 +35,7 @@ from sar.agents import (
     resolve_device,
 )
 from sar.callbacks import Progress, Stop, log_losses_to_tensorboard
-from sar.checkpoints import load_saved_buffer
+from sar.checkpoints import load_saved_buffer, prune_finished
 from sar.envs import make_env
 from sar.errors import RunInterrupted, SarError
 from sar.files import write_json_atomically
@@ -251,5 +251,6 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
         "device": str(agent.model.device),
     }
     write_json_atomically(run_dir / "done.json", done)
+    prune_finished(run_dir)  # older checkpoints were there to resume from; a finished run keeps the newest
     venv.close()
     return run_dir
