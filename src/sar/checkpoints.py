@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import base64
 import functools
-import hashlib
 import json
 import random
 import re
@@ -32,7 +31,7 @@ import numpy as np
 
 from sar._npz import read_npz, write_npz
 from sar.errors import SarError
-from sar.files import write_json_atomically
+from sar.files import file_sha256, write_json_atomically
 
 if TYPE_CHECKING:
     from sar.agents import Agent
@@ -106,18 +105,10 @@ def checkpoint_step(run_dir: Path) -> int | None:
 
 
 # ---------------------------------------------------------------------------------------------- writing
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def write_manifest(directory: Path) -> Path:
     """``manifest.json``: every file of ``directory`` with its size and SHA-256 (written last)."""
     files = {
-        p.name: {"bytes": p.stat().st_size, "sha256": _file_digest(p)}
+        p.name: {"bytes": p.stat().st_size, "sha256": file_sha256(p)}
         for p in sorted(directory.iterdir())
         if p.is_file() and p.name != MANIFEST
     }
@@ -138,9 +129,7 @@ def save_checkpoint(
     try:
         if tmp.exists():
             shutil.rmtree(tmp)
-        agent.save(tmp, replay_buffer=False)
-        if config.keep_replay_buffer:
-            save_buffer(agent.model.replay_buffer, tmp / BUFFER)
+        agent.save(tmp, replay_buffer=config.keep_replay_buffer)  # replay_buffer.npz: save_buffer
         write_json_atomically(tmp / RNG, rng_state(agent))
         state = {
             "num_timesteps": step,
@@ -199,7 +188,7 @@ def verify(directory: Path) -> str | None:
             if size != want["bytes"]:
                 how = "truncated" if size < want["bytes"] else "longer than written"
                 return f"{name} is {how} ({size:,} of {want['bytes']:,} bytes)"
-            if _file_digest(path) != want["sha256"]:
+            if file_sha256(path) != want["sha256"]:
                 return f"{name} does not match its SHA-256 in {MANIFEST}"
         return None
     # written before manifests: check that its files read
@@ -372,26 +361,28 @@ def restore_rng_state(agent: Agent, directory: Path) -> None:
     directory = Path(directory)
     if (directory / RNG).is_file():
         state = json.loads((directory / RNG).read_text())
-        torch.set_rng_state(_b64_tensor(state["torch"]))
-        if state.get("cuda") is not None and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all([_b64_tensor(s) for s in state["cuda"]])
         name, keys, pos, has_gauss, gauss = state["numpy"]
-        np.random.set_state((name, np.array(keys, dtype=np.uint32), pos, has_gauss, gauss))  # noqa: NPY002
         version, internal, gauss_next = state["python"]
-        random.setstate((version, tuple(internal), gauss_next))
+        state = {
+            **state,
+            "torch": _b64_tensor(state["torch"]),
+            "cuda": None if state.get("cuda") is None else [_b64_tensor(t) for t in state["cuda"]],
+            "numpy": (name, np.array(keys, dtype=np.uint32), pos, has_gauss, gauss),
+            "python": (version, tuple(internal), gauss_next),
+        }
     elif (directory / LEGACY_RNG).is_file():
         import pickle
 
         warn_pickle(directory / LEGACY_RNG)
         with (directory / LEGACY_RNG).open("rb") as f:
             state = pickle.load(f)  # an earlier sar's checkpoint (warned above)
-        torch.set_rng_state(state["torch"])
-        if state.get("cuda") is not None and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(state["cuda"])
-        np.random.set_state(state["numpy"])  # noqa: NPY002
-        random.setstate(state["python"])
     else:
         return
+    torch.set_rng_state(state["torch"])
+    if state.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+    np.random.set_state(state["numpy"])  # noqa: NPY002
+    random.setstate(state["python"])
     for space, saved in zip(_spaces(agent), state["action_spaces"], strict=True):
         space.np_random.bit_generator.state = saved
 

@@ -167,9 +167,12 @@ class ExportedPolicy:
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         if not self.meta["normalize_obs"]:
             return obs
-        t = self.tensors
-        normed = (obs - t["obs.mean"]) / np.sqrt(t["obs.var"] + self.meta["epsilon"])
-        return np.clip(normed, -self.meta["clip_obs"], self.meta["clip_obs"])
+        from sar.agents import FrozenNormalizer
+
+        t, m = self.tensors, self.meta
+        return FrozenNormalizer(t["obs.mean"], t["obs.var"], 0.0, m["clip_obs"], m["epsilon"]).normalize_obs(
+            obs
+        )
 
     def __call__(self, obs: Any) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)

@@ -85,3 +85,14 @@ def drop_rows_after(path: Path, step: int) -> None:
             continue
     if len(kept) != len(lines):
         write_text_atomically(path, "".join(kept))
+
+
+def file_sha256(path: str | Path) -> str:
+    """A file's SHA-256, read in 1 MiB blocks."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

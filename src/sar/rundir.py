@@ -33,7 +33,7 @@ from sar.checkpoints import (  # noqa: F401  (the run directory's checkpoint API
     write_manifest,
 )
 from sar.errors import RunBusy
-from sar.files import drop_rows_after, read_table
+from sar.files import drop_rows_after, file_sha256, read_table
 
 if TYPE_CHECKING:
     from sar.agents import Agent
@@ -173,11 +173,7 @@ def _sha256(*paths: Path) -> str:
 @functools.lru_cache(maxsize=256)
 def _file_sha256(path: str, _mtime_ns: int, _size: int) -> str:
     """A file's SHA-256, cached per (path, mtime, size): schedulers ask often whether results are current."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+    return file_sha256(path)
 
 
 def policy_fingerprint(run_dir: Path, which: str = "final") -> dict[str, Any]:
