@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +24,7 @@ from sar.seeding import Stream, agent_seed, env_seeds, evaluation_seed, recordin
 
 TINY = AgentConfig(learning_starts=100, net_arch=(32, 32), batch_size=64, buffer_size=5000)
 HAND = "myoHandReorient8-v0"
+EXPORT = Path(__file__).parents[1] / "examples" / "export_results.py"
 
 
 # ------------------------------------------------------------------------------------------- the streams
@@ -157,6 +161,16 @@ def test_an_evaluation_is_done_only_for_the_policy_it_scored(tmp_path):
     del data["scored"]
     phase.output(HAND).write_text(json.dumps(data))
     assert not phase.done()
+    # an exported run (small files only, as docs/results holds it or a new machine's results folder is
+    # seeded from it): its result stands for the step it scored, since there are no weights to score again
+    phase.run()
+    exported = tmp_path / "exported"
+    subprocess.run([sys.executable, str(EXPORT), str(run), str(exported)], check=True, capture_output=True)
+    again = EvalPhase(exported, (HAND,), episodes=2, seed=evaluation_seed(0))
+    assert again.done()
+    done = json.loads((exported / "done.json").read_text())
+    (exported / "done.json").write_text(json.dumps({**done, "num_timesteps": 400}))
+    assert not again.done()  # not the step it scored
 
 
 def _record(solved: bool, distance: float = 0.0, unstable: bool = False, ret: float = 1.0) -> EpisodeRecord:

@@ -193,14 +193,29 @@ def policy_fingerprint(run_dir: Path, which: str = "final") -> dict[str, Any]:
     }
 
 
+def exported(run_dir: Path) -> bool:
+    """A finished run whose final weights were left behind by ``examples/export_results.py`` (its small
+    files only): done.json without ``final/model.zip``."""
+    run_dir = Path(run_dir)
+    return (run_dir / "done.json").is_file() and not (run_dir / "final" / "model.zip").is_file()
+
+
 def scored_matches(scored: dict[str, Any] | None, run_dir: Path, which: str = "final") -> bool:
     """Whether a result's ``scored`` record names the policy now saved in ``run_dir`` (False for results
     that carry none: they predate the record, and nothing ties them to a policy)."""
     if not scored:
         return False
+    keys: tuple[str, ...] = ("step", "policy_sha256", "basis_sha256")
+    if which == "final" and exported(run_dir):
+        # an exported run (docs/results, or a results folder seeded from it on a new machine) has no weights
+        # to score again: its result stands for the step and basis it records
+        keys = ("step", "basis_sha256")
+        now = {"step": int(json.loads((run_dir / "done.json").read_text())["num_timesteps"])}
+        kept = run_dir / KEPT_BASIS
+        now["basis_sha256"] = _sha256(kept) if kept.is_file() else None
+        return all(scored.get(k) == now[k] for k in keys)
     try:
         now = policy_fingerprint(run_dir, which)
     except OSError:
         return False
-    keys = ("step", "policy_sha256", "basis_sha256")
     return all(scored.get(k) == now[k] for k in keys)
