@@ -4,9 +4,11 @@ Usage: python examples/export_results.py runs/reorient/quick docs/results/reorie
 
 Keeps each run's config.yaml, metrics.csv, evals.csv (evaluations during training), contributions.csv
 (SAR-RL's synergy shares), done.json and eval/*.json (checkpoint evaluations included), the
-synergy phase's fit.json and synergies.npz (a few kB), and the experiment's summary.csv and experiment.json
-(the command that made it). Model weights, replay buffers, TensorBoard logs and activation recordings stay
-where they are.
+synergy phase's fit.json, synergies.npz (a few kB) and activations.npz (the kept frames the synergies were
+fitted on, float32: ~1.5 MB for 10k frames of the hand; the random and first/last ablations derive their
+bases from it, so a results folder seeded from an export can still run them), and the experiment's
+summary.csv and experiment.json (the command that made it). Model weights, replay buffers and TensorBoard
+logs stay where they are.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from pathlib import Path
 
 KEEP = (
     "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
-    "summary.csv", "experiment.json", "eval/*.json",
+    "activations.npz", "summary.csv", "experiment.json", "eval/*.json",
 )  # fmt: skip
 
 

@@ -67,6 +67,9 @@ def _write(path: Path, data: object) -> Path:
         ({"runs": [{"experiment": "reorient", "methods": 5}]}, r"methods must be a list like \[sar, e2e\]"),
         ({"out": None}, "out must be a folder path"),
         ({"resources": {"tpus": 1}}, "unknown parameter 'tpus'"),
+        ({"resources": {"prefer": {"CPU": 2}}}, r"prefer: 'CPU' is not a custom Ray resource \(cpus and"),
+        ({"resources": {"prefer": {"node2": 0}}}, r"resources.prefer.node2 must be a number > 0"),
+        ({"resources": {"prefer": ["node2"]}}, r"prefer: a mapping of custom Ray resources"),
         ({"retries": -1}, "retries must be an integer >= 0"),
         ({"workers": 4}, "unknown parameter 'workers'; valid: name, out, preset"),
         ({"runs": []}, "runs must be a non-empty list"),
@@ -76,6 +79,16 @@ def _write(path: Path, data: object) -> Path:
 def test_a_bad_spec_is_refused_with_the_field_and_the_fix(change, message):
     with pytest.raises(SpecError, match=message):
         parse_spec({**SMOKE4, **change})
+
+
+def test_a_preferred_node_is_kept_in_the_spec_and_shown_by_the_dry_run(tmp_path):
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    prefer = {"cpus": 1, "prefer": {"node:10.0.0.2": 0.01}}
+    spec = parse_spec({**SMOKE4, "runs": [{**entry, "resources": prefer}]}, out=tmp_path)
+    assert dict(spec.runs[0].resources.prefer) == {"node:10.0.0.2": 0.01}
+    lines = Sweep.of(spec).describe()
+    train = [line for line in lines if "seed0/e2e:" in line]
+    assert train and train[0].endswith("[1 CPU, on Ray preferring node:10.0.0.2: 0.01]")
 
 
 def test_a_bad_spec_is_refused_before_anything_starts(tmp_path):
@@ -171,41 +184,64 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _ray_env(multi_node: bool) -> dict[str, str]:
+    return {
+        **os.environ,
+        "RAY_AUTH_TOKEN": secrets.token_hex(32),
+        # 0: Ray replaces 127.0.0.1 with the machine's outward address unless told that this is a
+        # one-machine cluster; with this every Ray process listens on loopback only. 1: nodes may join, each
+        # on its own loopback address (--node-ip-address), so still nothing listens outside this machine
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1" if multi_node else "0",
+    }
+
+
+def _ray_start(args: list[str], env: dict[str, str], address: str, nodes: int) -> subprocess.Popen:
+    """`ray start --block ARGS` as a user would run it, once `ray status` shows ``nodes`` live nodes."""
+    node = subprocess.Popen(
+        [RAY, "start", "--block", "--num-gpus=0", "--disable-usage-stats", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+    )  # fmt: skip
+    deadline = time.time() + 120
+    while True:
+        check = subprocess.run(
+            [RAY, "status", f"--address={address}"], capture_output=True, text=True, env=env
+        )
+        active = check.stdout.split("Active:", 1)[-1].split("Pending:", 1)[0]
+        if check.returncode == 0 and active.count("node_") >= nodes:
+            return node
+        if node.poll() is not None or time.time() > deadline:
+            node.kill()
+            pytest.fail(
+                f"ray start {' '.join(args)} failed: {node.stdout.read() if node.stdout else ''}"[-3000:]
+            )
+        time.sleep(1)
+
+
+def _ray_stop(*nodes: subprocess.Popen) -> None:
+    """SIGTERM to each blocking `ray start` (it stops that node's processes), last started first."""
+    for node in reversed(nodes):
+        node.send_signal(signal.SIGTERM)
+        try:
+            node.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            node.kill()
+
+
 @pytest.fixture(scope="module")
 def ray_cluster():
     """`ray start --head` on 127.0.0.1 with 2 CPUs (two worker processes at once), token authentication on,
-    as a user would start it; stopped (SIGTERM to the blocking `ray start`) when the module ends."""
+    as a user would start it; stopped when the module ends."""
     pytest.importorskip("ray")
     temp = tempfile.mkdtemp(prefix="sar-ray-", dir="/tmp")  # Ray's socket paths must stay short
-    env = {
-        **os.environ,
-        "RAY_AUTH_TOKEN": secrets.token_hex(32),
-        # Ray replaces 127.0.0.1 with the machine's outward address unless told that this is a one-machine
-        # cluster; with this every Ray process listens on loopback only
-        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
-    }
+    env = _ray_env(multi_node=False)
     port = _free_port()
-    head = subprocess.Popen(
-        [RAY, "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
-         "--num-gpus=0", "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-    )  # fmt: skip
     address = f"127.0.0.1:{port}"
-    deadline = time.time() + 120
-    while True:
-        check = subprocess.run([RAY, "status", f"--address={address}"], capture_output=True, env=env)
-        if check.returncode == 0:
-            break
-        if head.poll() is not None or time.time() > deadline:
-            head.kill()
-            pytest.fail(f"ray start failed: {head.stdout.read() if head.stdout else ''}"[-3000:])
-        time.sleep(1)
+    head = _ray_start(
+        ["--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
+         "--include-dashboard=false", f"--temp-dir={temp}"], env, address, nodes=1,
+    )  # fmt: skip
     yield address, env
-    head.send_signal(signal.SIGTERM)
-    try:
-        head.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        head.kill()
+    _ray_stop(head)
 
 
 def _files(root: Path) -> set[str]:
@@ -324,3 +360,126 @@ def test_ray_sweep_survives_a_killed_worker_and_matches_the_local_sweep(ray_clus
     # and a finished sweep re-invoked on the cluster does nothing (it does not even connect)
     again = _sar("sweep", str(spec), "--out", str(out), "--backend", "ray", "--address", address, env=env)
     assert again.returncode == 0 and "already done; nothing to run" in again.stdout
+
+
+# ---------------------------------------------------------------- two Ray nodes on loopback, one lost (slow)
+HEAD_IP, NODE2_IP = "127.0.0.11", "127.0.0.12"
+TWO_NODES = {
+    "name": "two-nodes",
+    "preset": "smoke",
+    "seeds": [0],
+    # SMOKE4's four training runs; those the first entry plans (play, SAR-RL at phi 0.66 and 0.33) ask for
+    # node 2's own resource, a soft pin: play, the first to start, runs there
+    "runs": [
+        {"experiment": "reorient-phi", "phi": [0.33], "resources": {"cpus": 1, "prefer": {"node2": 1}}},
+        {"experiment": "reorient-phi", "phi": [1.0]},
+    ],
+}
+
+
+@pytest.fixture
+def two_nodes():
+    """A head (2 CPUs) on 127.0.0.11 and a second node (1 CPU and a custom resource ``node2``) joined to it
+    with `ray start --address` from 127.0.0.12, each listening on its own loopback address."""
+    pytest.importorskip("ray")
+    temp = tempfile.mkdtemp(prefix="sar-ray2-", dir="/tmp")
+    env = _ray_env(multi_node=True)
+    port = _free_port()
+    address = f"{HEAD_IP}:{port}"
+    head = _ray_start(
+        ["--head", f"--node-ip-address={HEAD_IP}", f"--port={port}", "--num-cpus=2",
+         "--include-dashboard=false", f"--temp-dir={temp}"], env, address, nodes=1,
+    )  # fmt: skip
+    node2 = _ray_start(
+        [f"--address={address}", f"--node-ip-address={NODE2_IP}", "--num-cpus=1", '--resources={"node2": 1}'],
+        env, address, nodes=2,
+    )  # fmt: skip
+    yield address, env, node2
+    _ray_stop(head, node2)
+
+
+def _raylet_of(ip: str) -> int:
+    """The pid of the raylet that serves the node at ``ip``."""
+    for proc in Path("/proc").iterdir():
+        try:
+            args = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if (
+            proc.name.isdigit()
+            and args[0].endswith(b"/raylet")
+            and f"--node_ip_address={ip}".encode() in args
+        ):
+            return int(proc.name)
+    raise AssertionError(f"no raylet serves {ip}")
+
+
+def _stopped_at_a_checkpoint(run_dir: Path, pid: int, sweep: subprocess.Popen) -> int:
+    """Let the worker ``pid`` run in slices of 20 ms (SIGCONT / SIGSTOP) until ``run_dir`` has a complete
+    checkpoint; returns its step with the worker stopped. Whatever the load on the machine, the worker only
+    moves while this looks, so it cannot run past its checkpoint to the end unseen."""
+    manifest = run_dir / "checkpoint" / "manifest.json"
+    while not manifest.is_file():
+        assert sweep.poll() is None, "the sweep ended before the pinned run checkpointed"
+        os.kill(pid, signal.SIGCONT)
+        time.sleep(0.02)
+        os.kill(pid, signal.SIGSTOP)
+    return json.loads((run_dir / "checkpoint" / "state.json").read_text())["num_timesteps"]
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_a_run_pinned_to_a_lost_node_is_retried_on_the_head_from_its_checkpoint(two_nodes, tmp_path):
+    """Needs: a few free minutes of 2 cores, and loopback addresses besides 127.0.0.1 (Linux routes all of
+    127.0.0.0/8 to lo). Waits on events only: the pinned run's start record, then its first checkpoint."""
+    address, env, node2 = two_nodes
+    spec = _write(tmp_path / "two-nodes.yaml", TWO_NODES)
+    out = tmp_path / "out"
+    log = (tmp_path / "sweep.out").open("w+"), (tmp_path / "sweep.err").open("w+")
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "sar.cli", "sweep", str(spec), "--out", str(out), "--backend", "ray",
+         "--address", address],
+        stdout=log[0], stderr=log[1], text=True, env=env,
+    )  # fmt: skip
+    pinned = out / "reorient" / "smoke" / "seed0" / "play"
+    attempts = pinned / "attempts.jsonl"
+    while not (attempts.is_file() and attempts.read_text().strip()):  # its first attempt has started
+        assert sweep.poll() is None, (tmp_path / "sweep.err").read_text()[-3000:]
+        time.sleep(0.05)
+    first = _attempts(pinned)[0]
+    assert first["node"] == NODE2_IP  # placed by its preferred resource
+    worker = first["pid"]
+    os.kill(worker, signal.SIGSTOP)
+    at = _stopped_at_a_checkpoint(pinned, worker, sweep)
+    # node 2 is lost: its raylet killed, and with it (as when a machine goes) the worker it ran
+    os.kill(_raylet_of(NODE2_IP), signal.SIGKILL)
+    os.kill(worker, signal.SIGKILL)
+    node2.wait(timeout=120)  # its `ray start --block` notices and ends
+    sweep.wait(timeout=900)
+    stderr = (tmp_path / "sweep.err").read_text()
+    assert sweep.returncode == 0, stderr[-3000:]
+    label = pinned.relative_to(out)
+    retried = rf"retry  {re.escape(str(label))} \(1/2\) from its checkpoint at step {at}: crashed"
+    assert re.search(retried, stderr), stderr[-3000:]
+    assert f"place  {label}: its worker or node was lost; asking without node2: 1" in stderr
+    # the pinned run: a second attempt on the head, from the checkpoint; every run done exactly once, and
+    # the runs that preferred node 2 but were submitted after it died ran on the head
+    starts = [r for r in _attempts(pinned) if r["event"] == "start"]
+    assert [(s["attempt"], s["node"], s["from_step"]) for s in starts] == [(1, NODE2_IP, 0), (2, HEAD_IP, at)]
+    assert 0 < at < 600
+    runs = _train_dirs(out)
+    assert len(runs) == 4 and pinned in runs
+    for run in runs:
+        ends = [r["ending"] for r in _attempts(run) if r["event"] == "end"]
+        assert ends == ["done"], run
+        if run != pinned:
+            assert [r["node"] for r in _attempts(run) if r["event"] == "start"] == [HEAD_IP], run
+        assert json.loads((run / "done.json").read_text())["num_timesteps"] == 600
+        steps = [float(line.split(",")[0]) for line in (run / "metrics.csv").read_text().splitlines()[1:]]
+        assert steps == sorted(set(steps))  # no row twice
+    for preferring in ("reorient/smoke/seed0/sar", "reorient/smoke/seed0/ablations/phi/phi-0.33"):
+        assert re.search(
+            rf"place  {preferring}: no live node offers node2: 1( any more)?; asking without", stderr
+        )
+    status = json.loads((out / "sweeps" / "two-nodes" / "status.json").read_text())
+    assert {p["status"] for p in status["phases"]} == {"done"} and len(status["phases"]) == 8

@@ -1,7 +1,8 @@
 # The evidence campaign (issue 18): every run behind docs/results.md's claims table, in the order the items
 # land. Results live outside the work tree, in ~/sar-results (docs/results.md), so a fresh checkout keeps them.
 #   sar sweep examples/sweeps/evidence.yaml --dry-run     # what is done, what resumes, core-hours left
-#   nohup sar sweep examples/sweeps/evidence.yaml --jobs 2 > ~/sar-results/evidence.log 2>&1 &
+#   nohup nice -n 19 sar sweep examples/sweeps/evidence.yaml --jobs 2 >> ~/sar-results/evidence.log 2>&1 &
+#                                                          # nice: foreground work beside it keeps its speed
 #   kill -INT <pid>                                        # stops cleanly: running phases checkpoint
 # Presets are never changed mid-campaign (rerun what used an old one). All runs are SAC as the presets ship
 # it. Estimated cost (the quick agent at ~120 samples/s per core, evaluations extra): item 1 ~3.5, item 2

@@ -31,6 +31,7 @@ from sar.learners import (
     optimizer_settings,
     policy_class,
 )
+from sar.origin import check_before_unpickling
 from sar.policies import Policy
 from sar.synergies import as_enum
 
@@ -317,6 +318,7 @@ class Agent:
         if not (directory / "model.zip").is_file():
             raise SarError(f"{directory}: no model.zip; not a saved agent")
         settings = {**learner_settings(config), "learning_starts": 0}  # the policy acts from the start
+        check_before_unpickling(directory)
         model = algo_class(config.algo).load(
             directory / "model.zip", env=venv, device=config.device, seed=seed, **settings
         )
@@ -365,6 +367,7 @@ class Agent:
         directory = Path(directory)
         if not (directory / "model.zip").is_file():
             raise SarError(f"{directory}: no model.zip; not a saved agent")
+        check_before_unpickling(directory)
         model = algo_class(config.algo).load(directory / "model.zip", env=venv, device=config.device)
         _set_precision(model, config)
         if venv is None:

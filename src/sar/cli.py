@@ -658,6 +658,21 @@ def export(
 
 
 @app.command()
+def trust(
+    runs: Annotated[list[Path], typer.Argument(help="run directories you have checked (sar train / run)")],
+) -> None:
+    """Record that runs are yours, so that loading them does not warn about their pickles (a run made here
+    is recorded when it starts; this adopts runs made before sar kept origins, or ones you checked)."""
+    from sar.origin import stamp
+
+    for run in runs:
+        if not (run / "config.yaml").is_file():
+            raise SarError(f"{run}: not a run directory (no config.yaml); give the folder sar train wrote")
+    for run in runs:
+        _echo(f"trusted {run}: {stamp(run)} written")
+
+
+@app.command()
 def video(
     run_dir: Annotated[
         Path, typer.Argument(help="a run directory (the --out of `sar train`) or a `sar export` file")

@@ -39,6 +39,7 @@ from sar.checkpoints import load_saved_buffer, prune_finished
 from sar.envs import make_env
 from sar.errors import RunInterrupted, SarError
 from sar.files import write_json_atomically
+from sar.origin import stamp as stamp_origin
 from sar.runconfig import BOOKKEEPING, Method, TrainConfig
 from sar.rundir import (
     KEPT_BASIS,
@@ -84,6 +85,8 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
         _check_curr_source(config)
     run_dir.mkdir(parents=True, exist_ok=True)
     with exclusive(run_dir):
+        if saved is None:
+            stamp_origin(run_dir)  # made here, by this user: loading it later does not warn (sar.origin)
         return _train_locked(config, run_dir, basis, resume)
 
 

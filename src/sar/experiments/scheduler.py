@@ -168,9 +168,16 @@ def is_busy(error: BaseException | str | None) -> bool:
 
 
 def run_attempt(
-    phase: Phase, attempt: int, *, threads: int, cores: list[int] | None = None, log_path: str | None = None
+    phase: Phase,
+    attempt: int,
+    *,
+    threads: int,
+    cores: list[int] | None = None,
+    log_path: str | None = None,
+    node: str | None = None,
 ) -> Ending:
-    """Run one attempt of ``phase`` in this (worker) process and record it in ``attempts.jsonl``.
+    """Run one attempt of ``phase`` in this (worker) process and record it in ``attempts.jsonl`` (with
+    ``node``, the cluster node's address, when a backend knows it).
 
     Returns DONE, INTERRUPTED, or BUSY when another live process holds the phase or its run directory
     (:class:`sar.errors.RunBusy`); anything else the phase raises is recorded and raised again.
@@ -194,6 +201,7 @@ def run_attempt(
             "attempt": attempt,
             "event": "start",
             "host": socket.gethostname(),
+            **({"node": node} if node else {}),
             "pid": os.getpid(),
             "from_step": (checkpoint_step(Path(run_dir)) or 0) if run_dir is not None else 0,
         },

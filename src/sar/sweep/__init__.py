@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from tqdm.auto import tqdm
 
 from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
@@ -128,6 +130,8 @@ class Sweep:
             needs = [self.label(_Key(n)) for n in phase.needs]
             after = f"; after {', '.join(needs)}" if needs else ""
             ask = f"{res.cpus:g} CPU" + (f", {res.gpus:g} GPU" if res.gpus else "")
+            if res.prefer:
+                ask += ", on Ray preferring " + ", ".join(f"{k}: {v:g}" for k, v in res.prefer.items())
             lines.append(f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()} [{ask}]{after}")
         return lines
 
@@ -296,7 +300,11 @@ def _on_ray(sweep: Sweep, address: str | None, poll_s: float, echo: Callable[[st
             f"sweep {sweep.spec.name}: Ray at {address or 'auto'}, {len(hosts)} nodes ({names}), "
             f"{cpus:g} CPUs, {gpus:g} GPUs"
         )
-        backend = RayBackend(ray, lambda p: sweep.resources[p.key], sweep.label)
+
+        def said(line: str) -> None:  # beside the scheduler's start / retry lines
+            tqdm.write(line, file=sys.stderr)
+
+        backend = RayBackend(ray, lambda p: sweep.resources[p.key], sweep.label, echo=said)
         return _scheduled(sweep, backend, poll_s, "ray")
     finally:
         ray.shutdown()

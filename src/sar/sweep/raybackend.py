@@ -2,10 +2,11 @@
 
 Each phase is one task in a fresh worker process (``max_calls=1``: a multi-hour training run leaves no
 memory or GPU state behind for the next), asking for the CPUs / GPUs of its :class:`Resources`; Ray places
-it on a node where they are free. Tasks write straight into the results folder, which must be one path
-that every node sees (a shared file system); :func:`check_nodes` refuses to start otherwise. Ray's own task
-retries are off (``max_retries=0``): the scheduler retries a phase whose worker died itself, so that it can
-say so and count the attempts (:func:`sar.experiments.scheduler.schedule`).
+it on a node where they are free (and, softly, on one with its preferred custom resources). Tasks write
+straight into the results folder, which must be one path that every node sees (a shared file system);
+:func:`check_nodes` refuses to start otherwise. Ray's own task retries are off (``max_retries=0``): the
+scheduler retries a phase whose worker died itself, so that it can say so and count the attempts
+(:func:`sar.experiments.scheduler.schedule`).
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ from __future__ import annotations
 import hashlib
 import os
 import socket
+import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +49,10 @@ def source_digest() -> str:
 
 
 def _task(phase: Phase, attempt: int, threads: int, log_path: str) -> str:
-    return run_attempt(phase, attempt, threads=threads, log_path=log_path).value
+    import ray
+
+    node = ray.util.get_node_ip_address()  # recorded in attempts.jsonl: which node ran each attempt
+    return run_attempt(phase, attempt, threads=threads, log_path=log_path, node=node).value
 
 
 def _probe(marker: str) -> tuple[str, bool, str]:
@@ -140,28 +145,113 @@ def check_nodes(ray: Any, out: Path) -> list[str]:
     return [host for host, _, _ in answers]
 
 
+STRANDED_CHECK_S = 5.0
+"""How often queued phases with preferred resources are checked for a node that still offers them."""
+
+
+def _wanted(prefer: Mapping[str, float]) -> str:
+    return ", ".join(f"{k}: {v:g}" for k, v in prefer.items())
+
+
+def _first_sentence(exc: BaseException) -> str:
+    """``Type: first sentence`` of a Ray error, whose first line can be a paragraph of advice (NodeDiedError
+    names the node's IP and id there, so the sentence that names them is kept)."""
+    lines = str(exc).strip().splitlines()
+    first = lines[0] if lines else ""
+    if len(first) > 160:
+        sentences = first.split(". ")
+        keep = [s for s in sentences[1:] if "Node IP" in s or "node ID" in s]
+        first = ". ".join([sentences[0], *keep]).rstrip(".") + "."
+    return f"{type(exc).__name__}: {first}"
+
+
 class RayBackend:
-    """Submits every ready phase as a Ray task; Ray queues them until their resources are free."""
+    """Submits every ready phase as a Ray task; Ray queues them until their resources are free.
+
+    A phase's preferred resources (``resources.prefer``: custom ones a node was started with) pin it
+    softly. Ray would queue a task that asks for a resource no live node has for ever, so a phase asks
+    without them once its worker or node has been lost (a retry runs wherever CPUs are free, from its
+    checkpoint) or when no live node offers them; a queued phase whose preferred node dies is taken back
+    and submitted again without them (the same attempt: it had not started). Each says so in one line.
+    """
 
     capacity = None
 
-    def __init__(self, ray: Any, resources: Callable[[Phase], Resources], label: Callable[[Phase], str]):
+    def __init__(
+        self,
+        ray: Any,
+        resources: Callable[[Phase], Resources],
+        label: Callable[[Phase], str],
+        echo: Callable[[str], None] = lambda line: None,
+    ):
         self.ray = ray
         self.resources = resources
         self.label = label
+        self.echo = echo
         self.remote = ray.remote(max_calls=1, max_retries=0)(_task)
         self.refs: dict[Any, tuple[Phase, int]] = {}
         self.cancelled: set[Any] = set()
+        self.lost: set[Any] = set()
+        """Phases whose worker or node died in this invocation: their preferences no longer apply."""
+        self.pinned: dict[Any, Mapping[str, float]] = {}
+        """Submitted tasks that ask for preferred resources, and what they ask for."""
+        self.next_check = 0.0
 
     def submit(self, phase: Phase, attempt: int) -> None:
+        self._submit(phase, attempt, self._preferred(phase, self.resources(phase)))
+
+    def _submit(self, phase: Phase, attempt: int, prefer: Mapping[str, float]) -> None:
         res = self.resources(phase)
         threads = max(1, int(res.cpus))
         ref = self.remote.options(
-            num_cpus=res.cpus, num_gpus=res.gpus, name=f"sar:{self.label(phase)}"
+            num_cpus=res.cpus,
+            num_gpus=res.gpus,
+            resources=dict(prefer),
+            name=f"sar:{self.label(phase)}",
         ).remote(phase, attempt, threads, str(phase.log_path))
         self.refs[ref] = (phase, attempt)
+        if prefer:
+            self.pinned[ref] = prefer
+
+    def _offered(self, prefer: Mapping[str, float]) -> bool:
+        """Whether a live node offers all of ``prefer``."""
+        nodes = [n["Resources"] for n in self.ray.nodes() if n.get("Alive")]
+        return any(all(n.get(k, 0) >= v for k, v in prefer.items()) for n in nodes)
+
+    def _preferred(self, phase: Phase, res: Resources) -> Mapping[str, float]:
+        if not res.prefer:
+            return {}
+        if phase.key in self.lost:
+            wanted = _wanted(res.prefer)
+            self.echo(f"place  {self.label(phase)}: its worker or node was lost; asking without {wanted}")
+            return {}
+        if not self._offered(res.prefer):
+            self.echo(
+                f"place  {self.label(phase)}: no live node offers {_wanted(res.prefer)}; asking without"
+            )
+            return {}
+        return res.prefer
+
+    def _release_stranded(self) -> None:
+        """Take back queued tasks whose preferred resources no live node offers now, and submit them again
+        without (a started one is left alone: if its node died, it ends as crashed and is retried)."""
+        if not self.pinned or time.monotonic() < self.next_check:
+            return
+        self.next_check = time.monotonic() + STRANDED_CHECK_S
+        started = {p.key for p in self.running()}
+        for ref, prefer in list(self.pinned.items()):
+            phase, attempt = self.refs[ref]
+            if phase.key in started or self._offered(prefer):
+                continue
+            self.ray.cancel(ref, force=False)
+            del self.refs[ref], self.pinned[ref]
+            self.echo(
+                f"place  {self.label(phase)}: no live node offers {_wanted(prefer)} any more; asking without"
+            )
+            self._submit(phase, attempt, {})
 
     def wait(self, timeout: float) -> list[Ended]:
+        self._release_stranded()
         if not self.refs:
             return []
         ready, _ = self.ray.wait(list(self.refs), num_returns=1, timeout=timeout)
@@ -171,6 +261,7 @@ class RayBackend:
 
     def _ended(self, ref: Any) -> Ended:
         phase, _ = self.refs.pop(ref)
+        self.pinned.pop(ref, None)
         errors = self.ray.exceptions
         try:
             value = self.ray.get(ref)
@@ -184,11 +275,10 @@ class RayBackend:
             return Ended(phase, Ending.FAILED, f"{type(cause).__name__}: {text[-1] if text else ''}; see "
                          f"{phase.log_path}")  # fmt: skip
         except (errors.RuntimeEnvSetupError, errors.TaskUnschedulableError) as exc:  # would fail again
-            first = str(exc).strip().splitlines()
-            return Ended(phase, Ending.FAILED, f"{type(exc).__name__}: {first[0] if first else ''}")
+            return Ended(phase, Ending.FAILED, _first_sentence(exc))
         except errors.RayError as exc:  # the worker or its node died, it ran out of memory, ...
-            first = str(exc).strip().splitlines()
-            return Ended(phase, Ending.CRASHED, f"{type(exc).__name__}: {first[0] if first else ''}")
+            self.lost.add(phase.key)
+            return Ended(phase, Ending.CRASHED, _first_sentence(exc))
         return Ended(phase, Ending(value))
 
     def running(self) -> list[Phase]:

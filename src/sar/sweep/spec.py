@@ -58,6 +58,11 @@ class Resources:
 
     cpus: float = 1.0
     gpus: float = 0.0
+    prefer: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    """Custom Ray resources (``ray start --resources``, or a node's own ``node:<ip>``) the run asks for
+    while a node that offers them is alive: a soft pin. A retry after its worker or node was lost, or a
+    start when no live node offers them, asks without them (:class:`sar.sweep.raybackend.RayBackend`).
+    The local backend ignores them."""
 
 
 @dataclass(frozen=True)
@@ -108,7 +113,7 @@ class SweepSpec:
                 "experiment": run.experiment,
                 "preset": run.preset,
                 "seeds": list(run.seeds),
-                "resources": dataclasses.asdict(run.resources),
+                "resources": {k: v for k, v in dataclasses.asdict(run.resources).items() if v != {}},
             }
             if run.experiment in RECIPES:
                 entry.update(methods=list(run.methods), transfer=run.transfer)
@@ -151,8 +156,10 @@ def _resources(value: Any, where: str) -> Resources:
         return Resources()
     if not isinstance(value, Mapping):
         raise SpecError(f"{where}: resources must be a mapping like {{cpus: 1, gpus: 0}}; got {value!r}")
-    _unknown(list(value), ("cpus", "gpus"), f"{where}.resources")
-    out = {}
+    _unknown(list(value), ("cpus", "gpus", "prefer"), f"{where}.resources")
+    out: dict[str, Any] = {}
+    if "prefer" in value:
+        out["prefer"] = _prefer(value["prefer"], f"{where}.resources.prefer")
     for key in ("cpus", "gpus"):
         if key in value:
             number = value[key]
@@ -163,6 +170,27 @@ def _resources(value: Any, where: str) -> Resources:
                 raise SpecError(f"{where}.resources.{key} must be {least}; got {number!r}")
             out[key] = float(number)
     return Resources(**out)
+
+
+RAY_BUILTIN = ("CPU", "GPU", "memory", "object_store_memory")
+
+
+def _prefer(value: Any, where: str) -> dict[str, float]:
+    example = "{node2: 1} or {'node:10.0.0.2': 0.01}"
+    if not isinstance(value, Mapping) or not value:
+        raise SpecError(f"{where}: a mapping of custom Ray resources to amounts, e.g. {example}; got {value}")
+    out = {}
+    for name, amount in value.items():
+        if not isinstance(name, str) or not name.strip() or name in RAY_BUILTIN:
+            raise SpecError(
+                f"{where}: {name!r} is not a custom Ray resource (cpus and gpus have their own keys); "
+                f"e.g. {example}"
+            )
+        ok = isinstance(amount, (int, float)) and not isinstance(amount, bool) and math.isfinite(amount)
+        if not ok or amount <= 0:
+            raise SpecError(f"{where}.{name} must be a number > 0; got {amount!r}")
+        out[name] = float(amount)
+    return out
 
 
 def _grid(experiment: str, values: Any, where: str) -> tuple[float | str, ...]:
