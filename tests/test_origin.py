@@ -98,8 +98,8 @@ def test_sar_eval_of_a_run_from_elsewhere_warns_and_of_a_run_made_here_does_not(
     shutil.copytree(made, run)
 
     def evaluate(env: dict[str, str]) -> subprocess.CompletedProcess:
-        return subprocess.run([*SAR, "eval", str(run), "--episodes", "1"], capture_output=True, text=True,
-                              env=env)  # fmt: skip
+        command = [*SAR, "eval", str(run), "--episodes", "4", "--workers", "2"]  # split over 2 processes
+        return subprocess.run(command, capture_output=True, text=True, env=env)
 
     theirs = evaluate(there)
     assert theirs.returncode == 0, theirs.stderr
@@ -107,7 +107,7 @@ def test_sar_eval_of_a_run_from_elsewhere_warns_and_of_a_run_made_here_does_not(
     mine = evaluate(here)
     assert mine.returncode == 0, mine.stderr
     warned = [line for line in mine.stderr.splitlines() if "can execute code" in line]
-    assert len(warned) == 1 and "was made by another user or machine" in warned[0]
+    assert len(warned) == 1 and "was made by another user or machine" in warned[0]  # not once per worker
     assert "sar export" in warned[0]
     assert subprocess.run([*SAR, "trust", str(run)], capture_output=True, env=here).returncode == 0
     assert "can execute code" not in evaluate(here).stderr

@@ -42,6 +42,9 @@ def _start_worker(run_dir: str, env_id: str, which: str, phi: float | None, core
     identity = mp.current_process()._identity  # 1, 2, ... for the pool's workers
     index = (identity[0] - 1) if identity else 0
     os.sched_setaffinity(0, {cores[index % len(cores)]})
+    from sar import origin
+
+    origin.silence()  # the parent warned, once, about a run from elsewhere (evaluate_in_workers)
     import torch
 
     torch.set_num_threads(1)
@@ -81,6 +84,9 @@ def evaluate_in_workers(
     """Evaluate the deterministic policy of the run in ``run_dir`` on ``episodes`` episodes of the set
     ``seed``, in ``workers`` processes pinned to ``cores`` (default: this process's); the records equal
     those of :func:`sar.evaluate.evaluate` in one process."""
+    from sar.origin import check_before_unpickling
+
+    check_before_unpickling(Path(run_dir) / which)  # here, once, rather than in each worker
     cores = list(cores) if cores is not None else available_cores()
     workers = max(1, min(workers, len(cores), episodes))
     blocks = [list(range(i, min(i + BLOCK, episodes))) for i in range(0, episodes, BLOCK)]

@@ -95,9 +95,20 @@ def run_root(directory: str | Path) -> Path:
     return directory
 
 
+_SILENT = False
+
+
+def silence() -> None:
+    """No warnings from this process: a worker of a pool whose parent has warned already
+    (:mod:`sar.evalpool`), so that a run is named once, not once per worker."""
+    global _SILENT
+    _SILENT = True
+
+
 def check_before_unpickling(directory: str | Path) -> None:
     """Warn (one line, once per run) when the run holding ``directory`` was not made by this user here."""
-    _warn_once(run_root(directory).resolve())
+    if not _SILENT:
+        _warn_once(run_root(directory).resolve())
 
 
 @functools.cache
