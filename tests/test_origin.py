@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from sar import origin
+from sar.errors import SarError
 
 SAR = [sys.executable, "-m", "sar.cli"]
 
@@ -49,6 +50,49 @@ def test_a_stamped_run_is_mine_and_an_altered_or_foreign_one_is_not(key_home, tm
     assert not origin.is_mine(run)
     (run / "origin.json").write_text("{not json")
     assert not origin.is_mine(run)
+
+
+@pytest.mark.core
+def test_a_record_copied_into_another_folder_does_not_vouch_for_it(key_home, tmp_path):
+    run = _run_dir(tmp_path / "run")
+    origin.stamp(run)
+    other = _run_dir(tmp_path / "other")
+    shutil.copy(run / "origin.json", other / "origin.json")
+    assert origin.is_mine(run) and not origin.is_mine(other)
+    moved = tmp_path / "moved"
+    run.rename(moved)
+    assert not origin.is_mine(moved)  # moved: `sar trust` it again
+    (other / "origin.json").unlink()
+    (other / "origin.json").mkdir()  # not a file: no record, no hang, no traceback
+    assert not origin.is_mine(other)
+    (other / "origin.json").rmdir()
+    (other / "origin.json").write_text(json.dumps({"hmac": "\u00e9" * 64}))
+    assert not origin.is_mine(other)
+
+
+@pytest.mark.core
+def test_a_damaged_key_is_refused_in_one_line_and_a_relative_config_home_is_ignored(
+    key_home, tmp_path, monkeypatch
+):
+    run = _run_dir(tmp_path / "run")
+    origin.key_path().parent.mkdir(parents=True)
+    origin.key_path().write_text("")  # e.g. another process's half-written key
+    with pytest.raises(SarError, match="is not a sar origin key; remove it"):
+        origin.stamp(run)
+    origin.key_path().unlink()
+    origin.stamp(run)  # made afresh, whole
+    assert len(bytes.fromhex(origin.key_path().read_text())) == 32
+    monkeypatch.setenv("XDG_CONFIG_HOME", "relative/config")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert origin.key_path() == tmp_path / "home" / ".config" / "sar" / "origin-key"
+
+
+@pytest.mark.core
+def test_a_silenced_process_does_not_warn(key_home, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(origin, "_SILENT", False)
+    origin.silence()  # an evaluation worker: its parent warned
+    origin.check_before_unpickling(_run_dir(tmp_path / "downloaded") / "final")
+    assert capsys.readouterr().err == ""
 
 
 @pytest.mark.core
@@ -97,17 +141,18 @@ def test_sar_eval_of_a_run_from_elsewhere_warns_and_of_a_run_made_here_does_not(
     run = tmp_path / "downloaded"
     shutil.copytree(made, run)
 
-    def evaluate(env: dict[str, str]) -> subprocess.CompletedProcess:
-        command = [*SAR, "eval", str(run), "--episodes", "4", "--workers", "2"]  # split over 2 processes
+    def evaluate(folder: Path, env: dict[str, str]) -> subprocess.CompletedProcess:
+        command = [*SAR, "eval", str(folder), "--episodes", "4", "--workers", "2"]  # split over 2 processes
         return subprocess.run(command, capture_output=True, text=True, env=env)
 
-    theirs = evaluate(there)
+    theirs = evaluate(made, there)
     assert theirs.returncode == 0, theirs.stderr
     assert "warning:" not in theirs.stderr  # its maker loads it without a word
-    mine = evaluate(here)
+    mine = evaluate(run, here)
     assert mine.returncode == 0, mine.stderr
     warned = [line for line in mine.stderr.splitlines() if "can execute code" in line]
     assert len(warned) == 1 and "was made by another user or machine" in warned[0]  # not once per worker
     assert "sar export" in warned[0]
+    assert "can execute code" in evaluate(run, there).stderr  # a copy is not the run its maker made
     assert subprocess.run([*SAR, "trust", str(run)], capture_output=True, env=here).returncode == 0
-    assert "can execute code" not in evaluate(here).stderr
+    assert "can execute code" not in evaluate(run, here).stderr

@@ -63,6 +63,9 @@ def load_model(path: str | Path, algo: str = "sac") -> Any:
             cls = getattr(sb3, algo.upper())
     except ImportError as exc:
         raise SarError(f"loading {algo} models needs {exc.name}; pip install stable-baselines3") from exc
+    from sar.origin import check_before_unpickling
+
+    check_before_unpickling(path.parent)  # a zip unpickles: warn if it is not from a run made here
     try:
         return cls.load(path, device="cpu")
     except Exception as exc:  # SB3 raises many kinds on a foreign or corrupt zip

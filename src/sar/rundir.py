@@ -195,9 +195,10 @@ def policy_fingerprint(run_dir: Path, which: str = "final") -> dict[str, Any]:
 
 def exported(run_dir: Path) -> bool:
     """A finished run whose final weights were left behind by ``examples/export_results.py`` (its small
-    files only): done.json without ``final/model.zip``."""
+    files only): done.json without ``final/`` (a run whose weights are gone, not one being written: train()
+    writes final/ before done.json)."""
     run_dir = Path(run_dir)
-    return (run_dir / "done.json").is_file() and not (run_dir / "final" / "model.zip").is_file()
+    return (run_dir / "done.json").is_file() and not (run_dir / "final").exists()
 
 
 def scored_matches(scored: dict[str, Any] | None, run_dir: Path, which: str = "final") -> bool:
@@ -210,7 +211,10 @@ def scored_matches(scored: dict[str, Any] | None, run_dir: Path, which: str = "f
         # an exported run (docs/results, or a results folder seeded from it on a new machine) has no weights
         # to score again: its result stands for the step and basis it records
         keys = ("step", "basis_sha256")
-        now = {"step": int(json.loads((run_dir / "done.json").read_text())["num_timesteps"])}
+        try:
+            now = {"step": int(json.loads((run_dir / "done.json").read_text())["num_timesteps"])}
+        except (OSError, ValueError, KeyError, TypeError):
+            return False
         kept = run_dir / KEPT_BASIS
         now["basis_sha256"] = _sha256(kept) if kept.is_file() else None
         return all(scored.get(k) == now[k] for k in keys)

@@ -85,9 +85,19 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False) -> 
         _check_curr_source(config)
     run_dir.mkdir(parents=True, exist_ok=True)
     with exclusive(run_dir):
-        if saved is None:
-            stamp_origin(run_dir)  # made here, by this user: loading it later does not warn (sar.origin)
+        if saved is None and not any((run_dir / d).exists() for d in ("checkpoint", "checkpoint.1", "final")):
+            _stamp_origin(run_dir)
         return _train_locked(config, run_dir, basis, resume)
+
+
+def _stamp_origin(run_dir: Path) -> None:
+    """Record that this user made the run here, so that loading it later does not warn (:mod:`sar.origin`);
+    only for a fresh folder (checkpoints without a config are someone else's). A home folder that cannot
+    be written (read-only on some compute nodes) costs the record, not the run."""
+    try:
+        stamp_origin(run_dir)
+    except (OSError, SarError) as exc:
+        print(f"warning: no origin record for {run_dir} ({exc}); loading it later will warn", file=sys.stderr)
 
 
 def resolve_config(config: TrainConfig, saved: TrainConfig | None = None) -> TrainConfig:

@@ -213,10 +213,15 @@ class RayBackend:
         if prefer:
             self.pinned[ref] = prefer
 
-    def _offered(self, prefer: Mapping[str, float]) -> bool:
-        """Whether a live node offers all of ``prefer``."""
-        nodes = [n["Resources"] for n in self.ray.nodes() if n.get("Alive")]
-        return any(all(n.get(k, 0) >= v for k, v in prefer.items()) for n in nodes)
+    def _live_nodes(self) -> list[Mapping[str, float]]:
+        return [n["Resources"] for n in self.ray.nodes() if n.get("Alive")]
+
+    @staticmethod
+    def _offered(res: Resources, prefer: Mapping[str, float], nodes: list[Mapping[str, float]]) -> bool:
+        """Whether one live node has all of ``prefer`` and the run's CPUs and GPUs (a node that has the
+        preferred resource but too few CPUs would keep the run queued for ever)."""
+        ask = {"CPU": res.cpus, "GPU": res.gpus, **prefer}
+        return any(all(n.get(k, 0) >= v for k, v in ask.items() if v) for n in nodes)
 
     def _preferred(self, phase: Phase, res: Resources) -> Mapping[str, float]:
         if not res.prefer:
@@ -225,7 +230,7 @@ class RayBackend:
             wanted = _wanted(res.prefer)
             self.echo(f"place  {self.label(phase)}: its worker or node was lost; asking without {wanted}")
             return {}
-        if not self._offered(res.prefer):
+        if not self._offered(res, res.prefer, self._live_nodes()):
             self.echo(
                 f"place  {self.label(phase)}: no live node offers {_wanted(res.prefer)}; asking without"
             )
@@ -239,9 +244,14 @@ class RayBackend:
             return
         self.next_check = time.monotonic() + STRANDED_CHECK_S
         started = {p.key for p in self.running()}
+        nodes = self._live_nodes()
         for ref, prefer in list(self.pinned.items()):
             phase, attempt = self.refs[ref]
-            if phase.key in started or self._offered(prefer):
+            if (
+                ref in self.cancelled
+                or phase.key in started
+                or self._offered(self.resources(phase), prefer, nodes)
+            ):
                 continue
             self.ray.cancel(ref, force=False)
             del self.refs[ref], self.pinned[ref]

@@ -58,7 +58,7 @@ class Resources:
 
     cpus: float = 1.0
     gpus: float = 0.0
-    prefer: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    prefer: Mapping[str, float] = dataclasses.field(default_factory=dict, hash=False)
     """Custom Ray resources (``ray start --resources``, or a node's own ``node:<ip>``) the run asks for
     while a node that offers them is alive: a soft pin. A retry after its worker or node was lost, or a
     start when no live node offers them, asks without them (:class:`sar.sweep.raybackend.RayBackend`).
