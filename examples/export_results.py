@@ -6,9 +6,9 @@ Keeps each run's config.yaml, metrics.csv, evals.csv (evaluations during trainin
 (SAR-RL's synergy shares), done.json and eval/*.json (checkpoint evaluations included), the
 synergy phase's fit.json, synergies.npz (a few kB) and activations.npz (the kept frames the synergies were
 fitted on, float32: ~1.5 MB for 10k frames of the hand; the random and first/last ablations derive their
-bases from it, so a results folder seeded from an export can still run them), and the experiment's
-summary.csv and experiment.json (the command that made it). Model weights, replay buffers and TensorBoard
-logs stay where they are.
+bases from it, so a results folder seeded from an export can still run them), a derived basis's
+basis.json, and the experiment's summary.csv and experiment.json (the command that made it). Model
+weights, replay buffers and TensorBoard logs stay where they are.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 KEEP = (
     "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
-    "activations.npz", "summary.csv", "experiment.json", "eval/*.json",
+    "activations.npz", "basis.json", "summary.csv", "experiment.json", "eval/*.json",
 )  # fmt: skip
 
 
