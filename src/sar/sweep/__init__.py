@@ -34,6 +34,7 @@ from sar.sweep.spec import (
     load_spec,
     parse_grid,
     parse_spec,
+    prefer_text,
 )
 
 __all__ = ["SpecError", "Sweep", "SweepSpec", "load_spec", "parse_grid", "parse_spec"]
@@ -131,7 +132,7 @@ class Sweep:
             after = f"; after {', '.join(needs)}" if needs else ""
             ask = f"{res.cpus:g} CPU" + (f", {res.gpus:g} GPU" if res.gpus else "")
             if res.prefer:
-                ask += ", on Ray preferring " + ", ".join(f"{k}: {v:g}" for k, v in res.prefer.items())
+                ask += f", on Ray preferring {prefer_text(res.prefer)}"
             lines.append(f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()} [{ask}]{after}")
         return lines
 

@@ -23,7 +23,7 @@ from typing import Any
 from sar.errors import SarError
 from sar.experiments.phases import Phase
 from sar.experiments.scheduler import Ended, Ending, is_busy, read_attempts, run_attempt
-from sar.sweep.spec import Resources
+from sar.sweep.spec import Resources, prefer_text
 
 PROBE_TIMEOUT_S = 180.0
 
@@ -149,10 +149,6 @@ STRANDED_CHECK_S = 5.0
 """How often queued phases with preferred resources are checked for a node that still offers them."""
 
 
-def _wanted(prefer: Mapping[str, float]) -> str:
-    return ", ".join(f"{k}: {v:g}" for k, v in prefer.items())
-
-
 def _first_sentence(exc: BaseException) -> str:
     """``Type: first sentence`` of a Ray error, whose first line can be a paragraph of advice (NodeDiedError
     names the node's IP and id there, so the sentence that names them is kept)."""
@@ -227,12 +223,12 @@ class RayBackend:
         if not res.prefer:
             return {}
         if phase.key in self.lost:
-            wanted = _wanted(res.prefer)
+            wanted = prefer_text(res.prefer)
             self.echo(f"place  {self.label(phase)}: its worker or node was lost; asking without {wanted}")
             return {}
         if not self._offered(res, res.prefer, self._live_nodes()):
             self.echo(
-                f"place  {self.label(phase)}: no live node offers {_wanted(res.prefer)}; asking without"
+                f"place  {self.label(phase)}: no live node offers {prefer_text(res.prefer)}; asking without"
             )
             return {}
         return res.prefer
@@ -256,7 +252,8 @@ class RayBackend:
             self.ray.cancel(ref, force=False)
             del self.refs[ref], self.pinned[ref]
             self.echo(
-                f"place  {self.label(phase)}: no live node offers {_wanted(prefer)} any more; asking without"
+                f"place  {self.label(phase)}: no live node offers {prefer_text(prefer)} any more; "
+                "asking without"
             )
             self._submit(phase, attempt, {})
 

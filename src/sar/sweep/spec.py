@@ -172,6 +172,11 @@ def _resources(value: Any, where: str) -> Resources:
     return Resources(**out)
 
 
+def prefer_text(prefer: Mapping[str, float]) -> str:
+    """``node2: 1, node:10.0.0.2: 0.01``: preferred resources as the dry run and the place lines say them."""
+    return ", ".join(f"{k}: {v:g}" for k, v in prefer.items())
+
+
 RAY_BUILTIN = ("CPU", "GPU", "memory", "object_store_memory")
 
 
