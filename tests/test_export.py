@@ -51,12 +51,25 @@ def test_an_exported_policy_gives_the_runs_actions(algo, tmp_path):
     own = Run.open(run).policy()
     env = policy.make_env()
     try:
-        for obs in _observations(env):
+        observations = _observations(env)
+        for obs in observations:
             np.testing.assert_allclose(policy(obs), own(obs), atol=2e-5, rtol=1e-5)
         assert env.action_space.shape == Run.open(run).make_env().action_space.shape  # the wrapper's
     finally:
         env.close()
-    assert policy.basis().equals(Run.open(run).basis())
+    basis = policy.basis()
+    assert basis.equals(Run.open(run).basis())
+    # the same policy as ONNX, from the run and converted from the file, run by onnxruntime (MyoSuite's)
+    import onnxruntime
+
+    for source in (run, path):
+        onnx_path = export_run(source, tmp_path / f"from-{Path(source).name}.onnx")
+        session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+        action, synergy = session.run(None, {"observation": observations.astype(np.float32)})
+        expected = np.stack([policy(obs) for obs in observations])
+        np.testing.assert_allclose(action, expected, atol=2e-5, rtol=1e-5)
+        n = basis.n_synergies
+        np.testing.assert_allclose(synergy, basis.decode(np.clip(expected[:, :n], -1, 1)), atol=1e-4)
 
 
 @pytest.mark.myosuite
@@ -76,10 +89,18 @@ def test_sar_export_and_eval_of_the_file_from_the_cli(tmp_path):
     assert ev.returncode == 0, ev.stderr
     record = json.loads((tmp_path / "p.safetensors.myoHandReorient8-v0.json").read_text())
     assert len(record["episodes"]) == 3
+    policy = str(tmp_path / "p.safetensors")
+    onnx = subprocess.run([*sar, "export", policy, "-o", str(tmp_path / "p.onnx")],
+                          capture_output=True, text=True)  # fmt: skip
+    assert onnx.returncode == 0 and "onnxruntime.InferenceSession" in onnx.stdout, onnx.stderr
+    again = subprocess.run([*sar, "export", policy, "-o", str(tmp_path / "q.safetensors")],
+                           capture_output=True, text=True)  # fmt: skip
+    assert again.returncode == 2 and "is a policy file already" in again.stderr.strip().splitlines()[-1]
     bad = subprocess.run(
         [*sar, "export", str(run), "-o", str(tmp_path / "p.zip")], capture_output=True, text=True
     )
-    assert bad.returncode == 2 and "give a .safetensors file name" in bad.stderr.strip().splitlines()[-1]
+    assert bad.returncode == 2
+    assert "give a .safetensors (or .onnx) file" in bad.stderr.strip().splitlines()[-1]
 
 
 def test_a_file_that_is_not_a_policy_is_refused(tmp_path):

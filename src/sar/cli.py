@@ -645,16 +645,26 @@ def _eval_exported(path: Path, envs: list[str] | None, episodes: int, seed: int)
 
 @app.command()
 def export(
-    run: Annotated[Path, typer.Argument(help="a run directory (from sar train / play / run)")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="the policy file, .safetensors")],
+    run: Annotated[
+        Path, typer.Argument(help="a run directory (from sar train / play / run), or a .safetensors policy")
+    ],
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="the policy file: .safetensors, or .onnx (sar-rl[onnx])")
+    ],
     checkpoint: Annotated[bool, typer.Option(help="the latest checkpoint instead of final/")] = False,
 ) -> None:
     """Write a run's deterministic policy as one pickle-free file to share: actor weights, normaliser,
-    synergy basis and phi, env id (safetensors). `sar eval`, `sar video` and sar.load_policy read it."""
+    synergy basis and phi, env id (safetensors; `sar eval`, `sar video` and sar.load_policy read it), or
+    an ONNX graph of the same policy for use outside Python (observation -> action, and SAR's decoding)."""
     from sar.export import export_run
 
     path = export_run(run, output, which="checkpoint" if checkpoint else "final")
-    _echo(f"saved {path} ({path.stat().st_size / 1e6:.1f} MB): load it with sar.load_policy({str(path)!r})")
+    how = (
+        f"onnxruntime.InferenceSession({str(path)!r})"
+        if path.suffix == ".onnx"
+        else f"sar.load_policy({str(path)!r})"
+    )
+    _echo(f"saved {path} ({path.stat().st_size / 1e6:.1f} MB): load it with {how}")
 
 
 @app.command()

@@ -74,15 +74,36 @@ def _layers(module: Any, prefix: str, tensors: dict[str, np.ndarray]) -> list[di
 
 
 def export_run(run_dir: str | Path, output: str | Path, which: str = "final") -> Path:
-    """Write the policy of a run (``final`` or ``checkpoint``) to ``output`` (.safetensors)."""
+    """Write the policy of a run (``final`` or ``checkpoint``) to ``output``: .safetensors, or .onnx for use
+    outside Python (:mod:`sar.onnx_export`). ``run_dir`` may also be a .safetensors file, to convert."""
+    output = Path(output)
+    if output.suffix not in (".safetensors", ".onnx"):
+        raise SarError(f"{output}: give a .safetensors (or .onnx) file name for the exported policy")
+    if Path(run_dir).suffix == ".safetensors":
+        if output.suffix != ".onnx":
+            raise SarError(f"{run_dir} is a policy file already; convert it with -o {output.stem}.onnx")
+        policy = load_policy(run_dir)
+    else:
+        tensors, meta = _collect(run_dir, which)
+        policy = ExportedPolicy(output, meta, tensors)
+    if output.suffix == ".onnx":
+        from sar.onnx_export import write_onnx
+
+        return write_onnx(policy, output)
     from safetensors.numpy import save_file
 
+    output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = output.with_name(output.name + ".tmp")
+    save_file(policy.tensors, str(tmp), metadata={"sar": json.dumps(policy.meta, default=str)})
+    tmp.replace(output)
+    return output
+
+
+def _collect(run_dir: str | Path, which: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The tensors and the JSON description of a run's deterministic policy."""
     from sar.runs import Run
 
     run = Run.open(run_dir)
-    output = Path(output)
-    if output.suffix != ".safetensors":
-        raise SarError(f"{output}: give a .safetensors file name for the exported policy")
     agent = run.agent(which)
     actor = agent.model.policy.actor
     if getattr(actor, "use_sde", False):
@@ -115,11 +136,7 @@ def export_run(run_dir: str | Path, output: str | Path, which: str = "final") ->
             "space": basis.space.value, "decoding": run.config.decoding or basis.decoding.value,
             "phi": run.config.phi, "task_specific": run.config.phi < 1.0, "info": basis.info,
         }  # fmt: skip
-    output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_name(output.name + ".tmp")
-    save_file(tensors, str(tmp), metadata={"sar": json.dumps(meta, default=str)})
-    tmp.replace(output)
-    return output
+    return tensors, json.loads(json.dumps(meta, default=str))  # as load_policy will read it back
 
 
 # --------------------------------------------------------------------------------------------------- load
