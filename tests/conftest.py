@@ -1,15 +1,38 @@
-"""Shared fixtures: a fake env that echoes the action it receives, and synthetic synergy data."""
+"""Shared fixtures: a fake env that echoes the action it receives, and synthetic synergy data; and how the
+suite splits over pytest-xdist workers (README: ``python -m pytest -n auto --dist loadgroup``)."""
 
 from __future__ import annotations
 
 import importlib.util
+import os
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # Each xdist worker is one of several processes sharing the cores: one torch/BLAS thread each (set before
+    # numpy and torch load; the `sar` commands the tests start inherit it), else two workers on two cores run
+    # four threads that wait on each other. Runs pinned by `sar run --jobs` set their own threads.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 import gymnasium as gym
 import numpy as np
 import pytest
+
+SHARED_FIXTURES = {"smoke_run", "local_sweep", "ray_cluster", "quick_report"}
+"""Module-scoped fixtures that cost minutes (a smoke experiment, sweeps, a report): the tests using one run on
+one xdist worker (an ``xdist_group`` per module), so the fixture is built once."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Slow tests first, so that under xdist the long ones start at once and the short ones fill the end;
+    the tests of a :data:`SHARED_FIXTURES` fixture grouped onto one worker (``--dist loadgroup``)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable: file order otherwise
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    for item in items:
+        if SHARED_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
 
 
 class EchoEnv(gym.Env):

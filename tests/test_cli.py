@@ -39,6 +39,19 @@ def synthetic_acts(tmp_path):
 
 
 @pytest.mark.core
+def test_the_cli_and_loading_a_basis_do_not_import_scikit_learn():
+    """scikit-learn (~2 s to import here) is loaded only by a fit: every `sar` command, and every phase
+    process of `sar run`, starts without it (sar.synergies imports it inside fit)."""
+    code = (
+        "import sys, sar, sar.cli, sar.wrappers, sar.export; from sar import SynergyBasis; "
+        "print(sorted(m for m in ('sklearn', 'scipy', 'torch') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["[]"]
+
+
+@pytest.mark.core
 def test_fit_picks_n_from_vaf_prints_table_and_saves(synthetic_acts, tmp_path):
     out = tmp_path / "syn.npz"
     result = sar("fit", str(synthetic_acts), "--vaf", "0.99", "-o", str(out))

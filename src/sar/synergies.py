@@ -27,10 +27,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import sklearn
-from sklearn.decomposition import PCA, FastICA
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.preprocessing import MinMaxScaler
 
 from sar._npz import read_npz, write_npz
 from sar.errors import SarError
@@ -124,12 +120,14 @@ def vaf_curve(activations: Any) -> np.ndarray:
     Returns:
         Non-decreasing array of length K = min(frames, muscles); entry k-1 is the VAF of k components.
     """
+    from sklearn.decomposition import PCA
+
     array = check_activations(activations)
     pca = PCA(svd_solver="full").fit(array)
     return _cumulative_vaf(pca)
 
 
-def _cumulative_vaf(pca: PCA) -> np.ndarray:
+def _cumulative_vaf(pca: Any) -> np.ndarray:
     total = pca.explained_variance_ratio_.sum()
     ratio = pca.explained_variance_ratio_ / total if total > 0 else pca.explained_variance_ratio_
     return np.minimum(np.cumsum(ratio), 1.0)
@@ -241,6 +239,12 @@ class SynergyBasis:
             raise SarError(f"n_synergies={n} is larger than the number of muscles ({muscles})")
         if frames <= n:
             raise SarError(f"{frames} frames are too few for {n} synergies; record more than {n} frames")
+
+        # scikit-learn is imported where a fit needs it: it costs ~2 s at startup, and loading, decoding
+        # and every CLI command but `sar fit` / `sar play` do not
+        import sklearn
+        from sklearn.decomposition import PCA
+        from sklearn.preprocessing import MinMaxScaler
 
         pca = PCA(svd_solver="full", random_state=seed).fit(data)
         vaf = _cumulative_vaf(pca)
@@ -506,6 +510,9 @@ def _fit_ica(
     """FastICA on the PCA scores, checked (:func:`rotation_condition`); a near-singular unmixing is
     refitted with the next seeds and, if all are, replaced by the whitened PCA scores themselves
     (``unmixing = diag(1 / std)``: exact, and spanning all ``n`` dimensions, but not independent)."""
+    from sklearn.decomposition import FastICA
+    from sklearn.exceptions import ConvergenceWarning
+
     attempts = []
     for attempt in range(retries + 1):
         ica = FastICA(n_components=n, whiten=whiten, random_state=seed + attempt, max_iter=max_iter, tol=tol)
