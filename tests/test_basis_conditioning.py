@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import sklearn.decomposition
+from sklearn.decomposition import FastICA
 
-import sar.synergies
-from sar.synergies import FastICA, SynergyBasis, SynergyFitWarning, rotation_condition
+from sar.synergies import SynergyBasis, SynergyFitWarning, rotation_condition
 
 
 def _near_rank_deficient(frames: int = 1241, muscles: int = 39, n: int = 20, eps: float = 1e-5):
@@ -54,7 +55,7 @@ def test_an_honest_but_ill_scaled_fit_passes_the_check():
 
 
 def test_a_collapsed_unmixing_is_refitted_with_the_next_seeds(monkeypatch):
-    monkeypatch.setattr(sar.synergies, "FastICA", _collapsing_ica({0, 1}))
+    monkeypatch.setattr(sklearn.decomposition, "FastICA", _collapsing_ica({0, 1}))
     data = _near_rank_deficient(eps=1.0)
     basis = SynergyBasis.fit(data, 20, seed=0)
     assert basis.info["ica_seed"] == 2 and basis.info["ica_fallback"] is None
@@ -64,7 +65,7 @@ def test_a_collapsed_unmixing_is_refitted_with_the_next_seeds(monkeypatch):
 
 
 def test_when_every_seed_collapses_the_basis_falls_back_to_whitened_pca(monkeypatch, tmp_path):
-    monkeypatch.setattr(sar.synergies, "FastICA", _collapsing_ica(set(range(10))))
+    monkeypatch.setattr(sklearn.decomposition, "FastICA", _collapsing_ica(set(range(10))))
     data = _near_rank_deficient(eps=1.0)
     with pytest.warns(SynergyFitWarning, match="near-singular unmixing for seeds \\[0, 1, 2, 3\\]"):
         basis = SynergyBasis.fit(data, 20, seed=0)
