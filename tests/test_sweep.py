@@ -192,6 +192,9 @@ def _ray_env(multi_node: bool) -> dict[str, str]:
         # one-machine cluster; with this every Ray process listens on loopback only. 1: nodes may join, each
         # on its own loopback address (--node-ip-address), so still nothing listens outside this machine
         "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1" if multi_node else "0",
+        # Ray starts its workers at niceness 15; beside the other tests (pytest-xdist) they would get a core
+        # only when nothing else wants it. 0, as Ray's own job manager sets for job drivers
+        "RAY_worker_niceness": "0",
     }
 
 
