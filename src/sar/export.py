@@ -90,13 +90,12 @@ def export_run(run_dir: str | Path, output: str | Path, which: str = "final") ->
         from sar.onnx_export import write_onnx
 
         return write_onnx(policy, output)
-    from safetensors.numpy import save_file
+    from safetensors.numpy import save
+
+    from sar.files import write_bytes_atomically
 
     output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_name(output.name + ".tmp")
-    save_file(policy.tensors, str(tmp), metadata={"sar": json.dumps(policy.meta, default=str)})
-    tmp.replace(output)
-    return output
+    return write_bytes_atomically(output, save(policy.tensors, metadata={"sar": json.dumps(policy.meta)}))
 
 
 def _collect(run_dir: str | Path, which: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

@@ -14,10 +14,15 @@ from typing import Any, TextIO
 
 
 def write_text_atomically(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file and a rename: a kill leaves the old file or none."""
+    """Write ``text`` (UTF-8) via a temporary file and a rename: a kill leaves the old file or none."""
+    return write_bytes_atomically(path, text.encode())
+
+
+def write_bytes_atomically(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` via a temporary file and a rename (an exported policy file, any text)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
+    tmp.write_bytes(data)
     os.replace(tmp, path)
     return path
 

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sar.errors import SarError
+from sar.files import write_bytes_atomically
 
 if TYPE_CHECKING:
     from sar.export import ExportedPolicy
@@ -136,7 +137,4 @@ def write_onnx(policy: ExportedPolicy, output: str | Path) -> Path:
     onnx.checker.check_model(model, full_check=True)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_name(output.name + ".tmp")
-    tmp.write_bytes(model.SerializeToString())
-    tmp.replace(output)
-    return output
+    return write_bytes_atomically(output, model.SerializeToString())
