@@ -57,6 +57,26 @@ def test_free_slots_take_the_longest_chain_of_training_first(tmp_path):
     assert train[-1] == root / "e2e" and train[:2] == [root / "play", cylinder / "e2e"]
 
 
+def test_with_a_priority_started_training_comes_first_within_its_rank(tmp_path):
+    phases = plan(get_recipe("shadowhand-transfer"), "quick", "sar,e2e", [0], tmp_path)
+    root = tmp_path / "shadowhand-transfer" / "quick" / "seed0"
+    cylinder = root / "transfer" / "sarShadowCylinderRotateDense-v0"
+    train = {p.key for p in phases if isinstance(p, TrainPhase)}
+    e2e = next(p for p in phases if p.key == cylinder / "e2e")
+    e2e.run_dir.mkdir(parents=True)
+    (e2e.run_dir / "metrics.csv").write_text("step,episodes\n1000,10\n")
+
+    # by critical path alone the play run (and its SAR-RL runs) goes first; a campaign (order: file)
+    # finishes the run it began first, unless it belongs to a later entry
+    def training(priority: dict | None = None) -> list:
+        return [k for k in (p.key for p in critical_path_order(phases, priority)) if k in train]
+
+    assert training()[0] == root / "play"
+    first = {p.key: 0 for p in phases}
+    assert training(first)[0] == e2e.key
+    assert training({**first, e2e.key: 1})[-1] == e2e.key
+
+
 def test_plan_shares_play_and_orders_dependencies(tmp_path):
     phases = plan(get_recipe("reorient"), "smoke", ["sar", "curr"], [3], tmp_path)
     root = tmp_path / "reorient" / "smoke" / "seed3"

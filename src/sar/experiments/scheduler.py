@@ -282,7 +282,9 @@ def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | N
     longest chain of training that waits on them, longest first (ties keep the plan's order). List order
     alone ran a recipe's 600k-sample RL-E2E transfer run last, after the 300k SAR-RL runs queued before it.
     ``priority`` (lower first; default 0) ranks groups of phases before that: a sweep's entries in file
-    order (``order: file``), so that a campaign's items finish one after another.
+    order (``order: file``), so that a campaign's items finish one after another. With a ``priority``,
+    training already started (a metrics row) comes first within its rank: a campaign stopped every few
+    hours then finishes, and can export, the runs it has begun instead of beginning more.
     """
     keys = {p.key for p in phases}
     waiting: dict[Any, list[Phase]] = {p.key: [] for p in phases}
@@ -299,7 +301,11 @@ def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | N
         return chain[phase.key]
 
     rank = priority or {}
-    return sorted(phases, key=lambda p: (p.steps > 0, rank.get(p.key, 0), -length(p)))
+
+    def started(phase: Phase) -> bool:
+        return priority is not None and phase.steps > 0 and phase.steps_done() > 0
+
+    return sorted(phases, key=lambda p: (p.steps > 0, rank.get(p.key, 0), not started(p), -length(p)))
 
 
 def schedule(

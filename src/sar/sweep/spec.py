@@ -40,7 +40,8 @@ from sar.experiments.phases import Phase, TrainPhase
 TOP_KEYS = ("name", "out", "preset", "seeds", "resources", "retries", "order", "runs")
 ORDERS = ("critical-path", "file")
 """How free slots pick among ready training phases: the longest chain of samples left first, or the entries
-in file order (each entry's by critical path): a campaign whose items should land one after another."""
+in file order (within an entry, runs already started first, then by critical path): a campaign whose items
+should land one after another."""
 RUN_KEYS = ("experiment", "preset", "seeds", "resources")
 RECIPE_KEYS = ("methods", "transfer")
 """What a recipe (``reorient``, ``locomotion``) takes besides :data:`RUN_KEYS`."""
