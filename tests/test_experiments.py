@@ -67,7 +67,7 @@ def test_with_a_priority_started_training_comes_first_within_its_rank(tmp_path):
     (e2e.run_dir / "metrics.csv").write_text("step,episodes\n1000,10\n")
 
     # by critical path alone the play run (and its SAR-RL runs) goes first; a campaign (order: file)
-    # finishes the run it began first, unless it belongs to a later entry
+    # finishes the run it began first, unless it belongs to a later entry; of two begun, the nearer its end
     def training(priority: dict | None = None) -> list:
         return [k for k in (p.key for p in critical_path_order(phases, priority)) if k in train]
 
@@ -75,6 +75,10 @@ def test_with_a_priority_started_training_comes_first_within_its_rank(tmp_path):
     first = {p.key: 0 for p in phases}
     assert training(first)[0] == e2e.key
     assert training({**first, e2e.key: 1})[-1] == e2e.key
+    play = next(p for p in phases if p.key == root / "play")
+    play.run_dir.mkdir(parents=True)
+    (play.run_dir / "metrics.csv").write_text("step,episodes\n250000,2500\n")  # 50k left of 300k
+    assert training(first)[:2] == [play.key, e2e.key]
 
 
 def test_plan_shares_play_and_orders_dependencies(tmp_path):

@@ -283,8 +283,9 @@ def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | N
     alone ran a recipe's 600k-sample RL-E2E transfer run last, after the 300k SAR-RL runs queued before it.
     ``priority`` (lower first; default 0) ranks groups of phases before that: a sweep's entries in file
     order (``order: file``), so that a campaign's items finish one after another. With a ``priority``,
-    training already started (a metrics row) comes first within its rank: a campaign stopped every few
-    hours then finishes, and can export, the runs it has begun instead of beginning more.
+    training already started (a metrics row) comes first within its rank, the one nearest its end first:
+    a campaign stopped every few hours then finishes, and can export, the runs it has begun instead of
+    spreading its cores over more of them.
     """
     keys = {p.key for p in phases}
     waiting: dict[Any, list[Phase]] = {p.key: [] for p in phases}
@@ -302,10 +303,12 @@ def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | N
 
     rank = priority or {}
 
-    def started(phase: Phase) -> bool:
-        return priority is not None and phase.steps > 0 and phase.steps_done() > 0
+    def resumed(phase: Phase) -> tuple[bool, int]:
+        """(not started, samples left): started training first, nearest its end first."""
+        done = phase.steps_done() if priority is not None and phase.steps > 0 else 0
+        return (done == 0, phase.steps - done if done else 0)
 
-    return sorted(phases, key=lambda p: (p.steps > 0, rank.get(p.key, 0), not started(p), -length(p)))
+    return sorted(phases, key=lambda p: (p.steps > 0, rank.get(p.key, 0), resumed(p), -length(p)))
 
 
 def schedule(
