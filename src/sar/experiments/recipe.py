@@ -49,7 +49,12 @@ class Budget:
     """How the budget was chosen (measurements behind a ``quick`` preset)."""
 
 
-SMOKE_AGENT = AgentConfig(learning_starts=200, buffer_size=5_000, n_envs=2, updates_per_step=0.5)
+SMOKE_AGENT = AgentConfig(
+    learning_starts=200, buffer_size=5_000, n_envs=2, updates_per_step=0.25, batch_size=64
+)
+"""The paper's networks (so that exports and reports see their real shapes), but a quarter of the updates
+per sample and a quarter of the batch: the gradient updates were 60% of a smoke run's time, and CI runs ~60
+of them; smoke runs prove the plumbing, not the learning."""
 QUICK_AGENT = AgentConfig(n_envs=4, updates_per_step=0.25, precision="auto")
 """4 envs at 0.25 updates per sample: about 4x the samples per hour of 1 x 1 here (docs/experiments.md);
 bfloat16 matrix products where the hardware has them (docs/performance.md: 1.2-1.4x faster here, and

@@ -2,9 +2,12 @@
 
 Why processes: one SAC run barely uses a second core (its update is one core's matrix multiplies), but two
 independent runs do add up (REFERENCE.md, measured here), so each worker is pinned to its own core(s) and
-its torch threads limited to them. Scheduling (dependencies, skipping finished phases, retries of workers
-that died) is :func:`sar.experiments.scheduler.schedule`'s; SIGINT / SIGTERM are passed to the workers,
-which checkpoint and stop; the next invocation resumes them.
+its torch threads limited to them. Workers are forked from a forkserver that has imported what every phase
+imports (:data:`PRELOAD`: torch, torch._dynamo, stable-baselines3, MyoSuite), so a phase starts in a fraction
+of a second instead of paying those imports again (~7 s on the 2-core machines; docs/performance.md).
+Scheduling (dependencies, skipping finished phases, retries of workers that died) is
+:func:`sar.experiments.scheduler.schedule`'s; SIGINT / SIGTERM are passed to the workers, which checkpoint
+and stop; the next invocation resumes them.
 """
 
 from __future__ import annotations
@@ -34,8 +37,39 @@ def _die_with_parent() -> None:
         pass
 
 
-def _worker(phase: Phase, attempt: int, cores: list[int] | None, threads: int, log_path: str | None) -> None:
-    """Entry point of a worker process (spawned: a fresh interpreter)."""
+PRELOAD = ("numpy", "torch", "torch._dynamo", "stable_baselines3", "myosuite", "sar.train", "sar.runs")
+"""What the forkserver imports once, before it forks any worker. ``torch._dynamo`` because torch imports it
+lazily on the first optimizer a process builds (``torch._disable_dynamo`` wraps ``Optimizer.__init__``):
+3 s of every training or evaluation phase here. Importing runs no torch operation, so the forkserver has no
+torch threads when it forks (tested); a module missing from an install is skipped by multiprocessing."""
+
+
+def _context() -> mp.context.BaseContext:
+    """The forkserver context with :data:`PRELOAD` where the platform has one, else spawn."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(PRELOAD))  # takes effect when this process' forkserver first starts
+    return ctx
+
+
+def _worker(
+    phase: Phase,
+    attempt: int,
+    cores: list[int] | None,
+    threads: int,
+    log_path: str | None,
+    environ: dict[str, str] | None = None,
+    cwd: str | None = None,
+) -> None:
+    """Entry point of a worker process. Forked from the forkserver, it takes the environment and working
+    directory of the process that submitted it (``environ``, ``cwd``), not those the forkserver started
+    with."""
+    if environ is not None:
+        os.environ.clear()
+        os.environ.update(environ)
+    if cwd is not None:
+        os.chdir(cwd)
     _die_with_parent()
     try:
         ending = run_attempt(phase, attempt, threads=threads, cores=cores, log_path=log_path)
@@ -75,13 +109,14 @@ class LocalBackend:
         self.procs: dict[object, tuple[Phase, mp.process.BaseProcess, int, int]] = {}
         self.stopping = False
         self.signalled: set[object] = set()
-        self.ctx = mp.get_context("spawn")
+        self.ctx = _context()
 
     def submit(self, phase: Phase, attempt: int) -> None:
         slot = self.free.pop(0)
         log = str(phase.log_path) if self.logs else None
         cores = self.slots[slot] if self.slots else None
-        proc = self.ctx.Process(target=_worker, args=(phase, attempt, cores, self.threads, log), daemon=False)
+        args = (phase, attempt, cores, self.threads, log, dict(os.environ), os.getcwd())
+        proc = self.ctx.Process(target=_worker, args=args, daemon=False)
         proc.start()
         self.procs[phase.key] = (phase, proc, slot, attempt)
 
