@@ -6,7 +6,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
+import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 from sar.experiments.runner import PRELOAD, LocalBackend
@@ -40,6 +44,7 @@ class ProbePhase:
         seen = {
             "preloaded": [m for m in PRELOAD if m in sys.modules],
             "threads": len(os.listdir("/proc/self/task")),  # OS threads, before this phase computes anything
+            "python_threads": sorted(t.name for t in threading.enumerate()),
             "torch_threads": torch.get_num_threads(),
             "mark": os.environ.get("SAR_PROBE_MARK"),
             "cwd": os.getcwd(),
@@ -48,6 +53,70 @@ class ProbePhase:
         }
         self.key.parent.mkdir(parents=True, exist_ok=True)
         self.key.write_text(json.dumps(seen))
+
+
+@dataclasses.dataclass(frozen=True)
+class WaitPhase(ProbePhase):
+    """Says it started (with its pid), then waits for SIGTERM and says it got it."""
+
+    def run(self) -> None:
+        def stop(signum, frame):
+            (self.key.parent / "terminated").write_text("SIGTERM")
+            raise SystemExit(130)
+
+        signal.signal(signal.SIGTERM, stop)
+        self.key.parent.mkdir(parents=True, exist_ok=True)
+        (self.key.parent / "started").write_text(str(os.getpid()))
+        while True:
+            time.sleep(0.05)
+
+
+DRIVER = """
+import sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+from test_runner import WaitPhase
+from sar.experiments.runner import LocalBackend
+from sar.experiments.scheduler import schedule
+schedule([WaitPhase(Path(sys.argv[2]))], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False)
+"""
+
+
+def _wait_for(path: Path, proc: subprocess.Popen | None = None, cap_s: float = 600) -> str:
+    """Waits for ``path`` to appear, failing at once if ``proc`` ends first. ``cap_s`` only turns a hang
+    into a failure: the event normally comes in well under a second of CPU, however busy the machine."""
+    deadline = time.monotonic() + cap_s
+    while not path.is_file():
+        assert proc is None or proc.poll() is None, proc.stderr.read() if proc and proc.stderr else ""
+        assert time.monotonic() < deadline, f"{path.name} did not appear in {cap_s:g} s"
+        time.sleep(0.05)
+    return path.read_text()
+
+
+def test_a_worker_stops_when_its_submitter_is_killed(tmp_path):
+    """kill -9 of `sar run` reaches its workers: each gets SIGTERM (and checkpoints) although its parent
+    is the forkserver, which outlives the submitter."""
+    phase_dir = tmp_path / "wait"
+    driver = subprocess.Popen(
+        [sys.executable, "-c", DRIVER, str(Path(__file__).parent), str(phase_dir / "never")],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    worker = int(_wait_for(phase_dir / "started", driver))
+    assert worker != driver.pid
+    driver.kill()
+    driver.wait()
+    try:
+        assert _wait_for(phase_dir / "terminated", cap_s=120) == "SIGTERM"
+    finally:
+        if _state(worker) != "Z":
+            os.kill(worker, signal.SIGKILL)  # failed: leave nothing behind
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"
 
 
 def test_workers_start_preloaded_with_the_submitters_environment(tmp_path, monkeypatch):
@@ -65,7 +134,8 @@ def test_workers_start_preloaded_with_the_submitters_environment(tmp_path, monke
         assert probe["mark"] == f"mark-{i}" and probe["cwd"] == str(tmp_path / f"cwd{i}")
         assert probe["cores"] == sorted(os.sched_getaffinity(0))[: len(probe["cores"])]  # the slot's cores
         assert probe["torch_threads"] == len(probe["cores"])
-        # no torch thread pool came over from the forkserver: only the main thread and OpenBLAS' one
-        # (OpenBLAS re-creates its pool after a fork; numpy starts it at import)
-        assert probe["threads"] <= 2, probe
+        # no torch thread pool came over from the forkserver: besides Python's own threads (this one and the
+        # watcher of the submitter) at most OpenBLAS' one (re-created after a fork; numpy starts it at import)
+        assert probe["python_threads"] == ["MainThread", "sar-watch-submitter"]
+        assert probe["threads"] - len(probe["python_threads"]) <= 1, probe
     assert seen[0]["pid"] != seen[1]["pid"] != os.getpid()

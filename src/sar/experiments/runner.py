@@ -15,7 +15,10 @@ from __future__ import annotations
 import multiprocessing as mp
 import multiprocessing.connection
 import os
+import select
 import signal
+import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -27,14 +30,46 @@ BUSY_EXIT = 75
 """A worker whose phase another live process holds (EX_TEMPFAIL); its attempts.jsonl says so too."""
 
 
-def _die_with_parent() -> None:
-    """Linux: SIGTERM this worker when its parent dies, even by kill -9 (the worker then checkpoints)."""
+def _die_with(submitter: int | None) -> None:
+    """SIGTERM this worker when the process that submitted it dies, even by kill -9; the worker then
+    checkpoints and stops, as on Ctrl-C. A spawned worker's parent is that process (Linux PR_SET_PDEATHSIG).
+    A forked worker's parent is the forkserver, which lives as long as any of its workers, so a thread
+    waits on the submitter's pidfd (Linux 5.3+; elsewhere it looks once a second)."""
     try:
         import ctypes
 
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+    if submitter is None or submitter == os.getppid():
+        return
+    try:
+        pidfd: int | None = os.pidfd_open(submitter)
+    except ProcessLookupError:  # it died before this worker got here
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+    except (OSError, AttributeError):
+        pidfd = None
+
+    def watch() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])  # readable once the process has ended
+        else:
+            while _alive(submitter):
+                time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="sar-watch-submitter", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 PRELOAD = ("numpy", "torch", "torch._dynamo", "stable_baselines3", "myosuite", "sar.train", "sar.runs")
@@ -61,16 +96,17 @@ def _worker(
     log_path: str | None,
     environ: dict[str, str] | None = None,
     cwd: str | None = None,
+    submitter: int | None = None,
 ) -> None:
     """Entry point of a worker process. Forked from the forkserver, it takes the environment and working
     directory of the process that submitted it (``environ``, ``cwd``), not those the forkserver started
-    with."""
+    with, and stops when that process (``submitter``, a pid) dies."""
     if environ is not None:
         os.environ.clear()
         os.environ.update(environ)
     if cwd is not None:
         os.chdir(cwd)
-    _die_with_parent()
+    _die_with(submitter)
     try:
         ending = run_attempt(phase, attempt, threads=threads, cores=cores, log_path=log_path)
     except KeyboardInterrupt:  # Ctrl-C reached the worker before its phase started
@@ -115,7 +151,7 @@ class LocalBackend:
         slot = self.free.pop(0)
         log = str(phase.log_path) if self.logs else None
         cores = self.slots[slot] if self.slots else None
-        args = (phase, attempt, cores, self.threads, log, dict(os.environ), os.getcwd())
+        args = (phase, attempt, cores, self.threads, log, dict(os.environ), os.getcwd(), os.getpid())
         proc = self.ctx.Process(target=_worker, args=args, daemon=False)
         proc.start()
         self.procs[phase.key] = (phase, proc, slot, attempt)
