@@ -13,8 +13,9 @@ import threading
 import time
 from pathlib import Path
 
-from sar.experiments.runner import PRELOAD, LocalBackend
-from sar.experiments.scheduler import schedule
+from sar.errors import RunInterrupted
+from sar.experiments.runner import HEAVY, LocalBackend
+from sar.experiments.scheduler import read_attempts, schedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,7 +43,9 @@ class ProbePhase:
         import torch
 
         seen = {
-            "preloaded": [m for m in PRELOAD if m in sys.modules],
+            "preloaded": [m for m in HEAVY if m in sys.modules],
+            "forkserver": os.getppid(),
+            "blocked": sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])),
             "threads": len(os.listdir("/proc/self/task")),  # OS threads, before this phase computes anything
             "python_threads": sorted(t.name for t in threading.enumerate()),
             "torch_threads": torch.get_num_threads(),
@@ -62,7 +65,7 @@ class WaitPhase(ProbePhase):
     def run(self) -> None:
         def stop(signum, frame):
             (self.key.parent / "terminated").write_text("SIGTERM")
-            raise SystemExit(130)
+            raise RunInterrupted("checkpointed")  # as a training run does
 
         signal.signal(signal.SIGTERM, stop)
         self.key.parent.mkdir(parents=True, exist_ok=True)
@@ -77,8 +80,13 @@ from pathlib import Path
 sys.path.insert(0, sys.argv[1])
 from test_runner import WaitPhase
 from sar.experiments.runner import LocalBackend
-from sar.experiments.scheduler import schedule
-schedule([WaitPhase(Path(sys.argv[2]))], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False)
+from sar.experiments.scheduler import read_attempts, schedule
+from sar.errors import RunInterrupted
+try:
+    out = schedule([WaitPhase(Path(sys.argv[2]))], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False)
+    print("failed" if out.failed else "done")
+except RunInterrupted as exc:
+    print(f"interrupted: {exc}")
 """
 
 
@@ -112,6 +120,24 @@ def test_a_worker_stops_when_its_submitter_is_killed(tmp_path):
             os.kill(worker, signal.SIGKILL)  # failed: leave nothing behind
 
 
+def test_a_sigterm_to_the_process_group_stops_the_workers_not_the_forkserver(tmp_path):
+    """`timeout`, systemd and Slurm signal every process of the group: the forkserver blocks SIGTERM, so the
+    worker checkpoints and its phase is left to resume, not recorded as failed."""
+    phase_dir = tmp_path / "wait"
+    driver = subprocess.Popen(
+        [sys.executable, "-c", DRIVER, str(Path(__file__).parent), str(phase_dir / "never")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    worker = int(_wait_for(phase_dir / "started", driver))
+    os.killpg(driver.pid, signal.SIGTERM)
+    out, err = driver.communicate(timeout=300)
+    assert out.strip() == "interrupted: 1 phases not finished; run the same command again to resume them", err
+    assert (phase_dir / "terminated").read_text() == "SIGTERM"
+    ends = [r for r in read_attempts(WaitPhase(phase_dir / "never")) if r["event"] == "end"]
+    assert [r["ending"] for r in ends] == ["interrupted"], ends
+    assert _state(worker) == "Z"  # gone
+
+
 def _state(pid: int) -> str:
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -130,7 +156,7 @@ def test_workers_start_preloaded_with_the_submitters_environment(tmp_path, monke
         assert [p.key for p in outcome.done] == [phase.key], (tmp_path / f"probe{i}" / "log.txt").read_text()
         seen.append(json.loads(phase.key.read_text()))
     for i, probe in enumerate(seen, 1):
-        assert probe["preloaded"] == list(PRELOAD)  # imported by the forkserver, not by the phase
+        assert probe["preloaded"] == list(HEAVY) and probe["blocked"] == []  # signals unblocked
         assert probe["mark"] == f"mark-{i}" and probe["cwd"] == str(tmp_path / f"cwd{i}")
         assert probe["cores"] == sorted(os.sched_getaffinity(0))[: len(probe["cores"])]  # the slot's cores
         assert probe["torch_threads"] == len(probe["cores"])
@@ -139,3 +165,14 @@ def test_workers_start_preloaded_with_the_submitters_environment(tmp_path, monke
         assert probe["python_threads"] == ["MainThread", "sar-watch-submitter"]
         assert probe["threads"] - len(probe["python_threads"]) <= 1, probe
     assert seen[0]["pid"] != seen[1]["pid"] != os.getpid()
+    # the forkserver (alive while this process lives) imported torch, did not start CUDA, has no thread
+    # but OpenBLAS' one, and neither Ctrl-C nor a SIGTERM to the process group ends it
+    server = seen[0]["forkserver"]
+    assert server == seen[1]["forkserver"] != os.getpid()
+    maps = Path(f"/proc/{server}/maps").read_text()
+    assert "libtorch" in maps and "libcuda" not in maps
+    assert len(os.listdir(f"/proc/{server}/task")) <= 2
+    status = dict(line.split(":\t", 1) for line in Path(f"/proc/{server}/status").read_text().splitlines())
+    for mask in ("SigBlk", "SigIgn"):  # blocked in its forking thread, ignored by all (OpenBLAS' too)
+        bits = int(status[mask], 16)
+        assert bits & (1 << (signal.SIGINT - 1)) and bits & (1 << (signal.SIGTERM - 1)), mask

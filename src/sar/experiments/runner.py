@@ -3,7 +3,7 @@
 Why processes: one SAC run barely uses a second core (its update is one core's matrix multiplies), but two
 independent runs do add up (REFERENCE.md, measured here), so each worker is pinned to its own core(s) and
 its torch threads limited to them. Workers are forked from a forkserver that has imported what every phase
-imports (:data:`PRELOAD`: torch, torch._dynamo, stable-baselines3, MyoSuite), so a phase starts in a fraction
+imports (:data:`HEAVY`: torch, torch._dynamo, stable-baselines3, MyoSuite), so a phase starts in a fraction
 of a second instead of paying those imports again (~7 s on the 2-core machines; docs/performance.md).
 Scheduling (dependencies, skipping finished phases, retries of workers that died) is
 :func:`sar.experiments.scheduler.schedule`'s; SIGINT / SIGTERM are passed to the workers, which checkpoint
@@ -26,6 +26,8 @@ from sar.experiments.phases import Phase
 from sar.experiments.scheduler import Ended, Ending, Outcome, read_attempts, run_attempt, schedule
 
 INTERRUPTED_EXIT = 130
+FORKSERVER_LOST = 255
+"""What multiprocessing reports for a forked worker whose forkserver died (the status pipe ended)."""
 BUSY_EXIT = 75
 """A worker whose phase another live process holds (EX_TEMPFAIL); its attempts.jsonl says so too."""
 
@@ -53,7 +55,9 @@ def _die_with(submitter: int | None) -> None:
 
     def watch() -> None:
         if pidfd is not None:
-            select.select([pidfd], [], [])  # readable once the process has ended
+            poller = select.poll()
+            poller.register(pidfd, select.POLLIN)
+            poller.poll()  # readable once the process has ended
         else:
             while _alive(submitter):
                 time.sleep(1.0)
@@ -72,11 +76,13 @@ def _alive(pid: int) -> bool:
     return True
 
 
-PRELOAD = ("numpy", "torch", "torch._dynamo", "stable_baselines3", "myosuite", "sar.train", "sar.runs")
-"""What the forkserver imports once, before it forks any worker. ``torch._dynamo`` because torch imports it
-lazily on the first optimizer a process builds (``torch._disable_dynamo`` wraps ``Optimizer.__init__``):
-3 s of every training or evaluation phase here. Importing runs no torch operation, so the forkserver has no
-torch threads when it forks (tested); a module missing from an install is skipped by multiprocessing."""
+PRELOAD = ("sar._forkserver_preload",)
+"""What the forkserver imports before it forks any worker: :mod:`sar._forkserver_preload` blocks SIGINT and
+SIGTERM in it, then imports :data:`HEAVY` once."""
+HEAVY = ("numpy", "torch", "torch._dynamo", "stable_baselines3", "myosuite", "sar.train", "sar.runs")
+"""What every phase imports before its first step. ``torch._dynamo`` because torch imports it lazily on the
+first optimizer a process builds (``torch._disable_dynamo`` wraps ``Optimizer.__init__``): 3 s of every
+training or evaluation phase here."""
 
 
 def _context() -> mp.context.BaseContext:
@@ -100,14 +106,19 @@ def _worker(
 ) -> None:
     """Entry point of a worker process. Forked from the forkserver, it takes the environment and working
     directory of the process that submitted it (``environ``, ``cwd``), not those the forkserver started
-    with, and stops when that process (``submitter``, a pid) dies."""
-    if environ is not None:
-        os.environ.clear()
-        os.environ.update(environ)
-    if cwd is not None:
-        os.chdir(cwd)
-    _die_with(submitter)
+    with, and stops when that process (``submitter``, a pid) dies. It restores the handlers of the signals
+    the forkserver ignores and blocks (:mod:`sar._forkserver_preload`) and unblocks them; one that came
+    meanwhile is delivered now."""
     try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+        if environ is not None:
+            os.environ.clear()
+            os.environ.update(environ)
+        if cwd is not None:
+            os.chdir(cwd)
+        _die_with(submitter)
         ending = run_attempt(phase, attempt, threads=threads, cores=cores, log_path=log_path)
     except KeyboardInterrupt:  # Ctrl-C reached the worker before its phase started
         ending = Ending.INTERRUPTED
@@ -146,6 +157,8 @@ class LocalBackend:
         self.stopping = False
         self.signalled: set[object] = set()
         self.ctx = _context()
+        self.unstarted: list[Ended] = []
+        """Phases whose worker could not be started, reported by the next :meth:`wait`."""
 
     def submit(self, phase: Phase, attempt: int) -> None:
         slot = self.free.pop(0)
@@ -153,14 +166,21 @@ class LocalBackend:
         cores = self.slots[slot] if self.slots else None
         args = (phase, attempt, cores, self.threads, log, dict(os.environ), os.getcwd(), os.getpid())
         proc = self.ctx.Process(target=_worker, args=args, daemon=False)
-        proc.start()
+        try:
+            proc.start()
+        except (EOFError, OSError) as exc:  # the forkserver died while starting (a signal, a failed import)
+            self.free.insert(0, slot)
+            self.unstarted.append(Ended(phase, Ending.CRASHED, f"its worker did not start: {exc!r}"))
+            return
         self.procs[phase.key] = (phase, proc, slot, attempt)
 
     def wait(self, timeout: float) -> list[Ended]:
+        ended, self.unstarted = self.unstarted, []
+        if ended:
+            return ended
         sentinels = [proc.sentinel for _, proc, _, _ in self.procs.values()]
         if sentinels:
             mp.connection.wait(sentinels, timeout)
-        ended = []
         for key, (phase, proc, slot, attempt) in list(self.procs.items()):
             if proc.is_alive():
                 continue
@@ -182,6 +202,8 @@ class LocalBackend:
             return Ending.INTERRUPTED, "the worker checkpointed and stopped"
         if code is not None and code < 0:
             return Ending.CRASHED, f"worker killed by {signal.Signals(-code).name}"
+        if code == FORKSERVER_LOST:
+            return Ending.CRASHED, "its forkserver was killed (the worker checkpoints and stops)"
         return Ending.FAILED, f"exit {code}{where}"
 
     def running(self) -> list[Phase]:
