@@ -13,7 +13,8 @@ width by W (``simba:0.5:0.5``). ``sac`` is the SAC quick default every other is 
 
 Every run is an ordinary ``sar train`` run (``--threads 1``, pinned to core ``slot % cores``) with
 evaluations during training on the same episode set (``--eval-every`` samples, 100 episodes on the hand,
-20 on the legs; ``time/train_s`` excludes them). Running the same command again resumes unfinished runs
+20 on the legs; ``time/train_s`` excludes them). Runs start seed by seed (every candidate
+at seed 0 first), and running the same command again resumes unfinished runs
 from their checkpoints. A run ends at ``--samples`` or after ``--hours`` of training wall-clock.
 
 What the JSON (last line printed; also ``OUT/time_to_result.json``) holds, per candidate:
@@ -320,8 +321,9 @@ def main() -> None:
     try:
         names = [n.strip() for n in args.algos.split(",") if n.strip()]
         seeds = [int(s) for s in args.seeds.split(",")]
+        # seed-major: a measurement stopped part-way has every candidate at the same number of seeds
         configs = {
-            (n, s): run_config(n, task, s, args.samples, args.eval_every) for n in names for s in seeds
+            (n, s): run_config(n, task, s, args.samples, args.eval_every) for s in seeds for n in names
         }
     except (SarError, ValueError) as exc:
         parser.error(str(exc))
