@@ -30,6 +30,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from sar.experiments.phases import FilePhase  # imports sar.train (torch); the timed children are fresh
+
 MODULES = ("sar.cli", "sar.train")
 HEAVY = ("sklearn", "scipy", "torch", "stable_baselines3", "myosuite")
 
@@ -45,25 +47,8 @@ def once(module: str, src: str | None) -> tuple[float, list[str]]:
 
 
 @dataclass(frozen=True)
-class ImportsPhase:
+class ImportsPhase(FilePhase):
     """A phase that imports what a training phase imports before its first step, then records the time."""
-
-    key: Path
-    needs: tuple[Path, ...] = ()
-    steps: int = 0
-
-    @property
-    def log_path(self) -> Path:
-        return self.key.parent / "log.txt"
-
-    def done(self) -> bool:
-        return self.key.is_file()
-
-    def steps_done(self) -> int:
-        return 0
-
-    def describe(self) -> str:
-        return "imports"
 
     def run(self) -> None:
         import myosuite  # noqa: F401

@@ -14,7 +14,7 @@ import pytest
 from conftest import mixed_sources
 from sar import ActivationSet, Probe, SynergyBasis, cli
 from sar.errors import RunBusy, SarError
-from sar.experiments.phases import SubsetPhase
+from sar.experiments.phases import FilePhase, SubsetPhase
 from sar.experiments.runner import BUSY_EXIT, LocalBackend, _core_slots
 from sar.experiments.scheduler import Ending, is_busy, lock_path, read_attempts, schedule
 
@@ -169,26 +169,11 @@ def test_a_phase_whose_lock_is_taken_waits_and_then_runs(subset):
 
 
 @dataclasses.dataclass(frozen=True)
-class RunDirPhase:
+class RunDirPhase(FilePhase):
     """Like a training phase: takes its run directory's lock (``key.parent/run.lock``) inside the worker and
     raises RunBusy when another process holds it, as :func:`sar.train.train` does."""
 
-    key: Path
-    needs: tuple[Path, ...] = ()
     steps: int = 1
-
-    @property
-    def log_path(self) -> Path:
-        return self.key.parent / "log.txt"
-
-    def done(self) -> bool:
-        return self.key.is_file()
-
-    def steps_done(self) -> int:
-        return 0
-
-    def describe(self) -> str:
-        return "run-dir phase"
 
     def run(self) -> None:
         with open(self.key.parent / "run.lock", "a+") as lock:

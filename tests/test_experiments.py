@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from sar.experiments import RECIPES, get_recipe, parse_methods, plan, total_samples
-from sar.experiments.phases import EvalPhase, SynergyPhase, TrainPhase
+from sar.experiments.phases import EvalPhase, FilePhase, SynergyPhase, TrainPhase
 from sar.experiments.runner import _core_slots, execute
 from sar.experiments.scheduler import Ending, attempts_path, critical_path_order, read_attempts, run_attempt
 from sar.report.summary import format_table, summarize
@@ -143,11 +143,9 @@ def test_quick_presets_say_how_they_were_chosen():
 
 # ---------------------------------------------------------------- the runner, on fake phases
 @dataclasses.dataclass(frozen=True)
-class FakePhase:
+class FakePhase(FilePhase):
     """Writes ``key`` after ``seconds``; exits 3 instead if ``fail``. Records its start and end times."""
 
-    key: Path
-    needs: tuple[Path, ...] = ()
     seconds: float = 0.0
     fail: bool = False
     steps: int = 10
@@ -158,17 +156,8 @@ class FakePhase:
     """Kill its own worker process (SIGKILL, as the OOM killer would) on the first this many attempts."""
 
     @property
-    def log_path(self) -> Path:
+    def log_path(self) -> Path:  # one folder each: several fake phases share a parent
         return self.key.parent / f"{self.key.name}.d" / "log.txt"
-
-    def done(self) -> bool:
-        return self.key.is_file()
-
-    def steps_done(self) -> int:
-        return 0
-
-    def describe(self) -> str:
-        return "fake"
 
     def run(self) -> None:
         start = time.time()
@@ -209,6 +198,25 @@ def test_runner_reports_failures_and_blocks_their_dependents(tmp_path):
     assert [p.key for p in outcome.blocked] == [after]
     assert [p.key for p in outcome.done] == [other]
     assert not after.exists()
+
+
+@dataclasses.dataclass(frozen=True)
+class Shout(FilePhase):
+    """A phase of one's own on the base: it only writes run()."""
+
+    word: str = "hi"
+
+    def run(self) -> None:
+        self.key.write_text(self.word)
+
+
+def test_a_phase_of_ones_own_needs_only_run(tmp_path, capfd):
+    made, bare = tmp_path / "made", tmp_path / "bare"
+    outcome = execute([Shout(made, word="hello"), FilePhase(bare)], jobs=1, poll_s=0.05, retries=0)
+    assert [p.key for p in outcome.done] == [made] and made.read_text() == "hello"
+    assert [p.key for p in outcome.failed] == [bare]
+    assert "FilePhase must say what it does: write run()" in capfd.readouterr().err  # no log file asked for
+    assert [p.key for p in execute([Shout(made)], jobs=1, poll_s=0.05).skipped] == [made]
 
 
 def test_a_killed_worker_is_retried_up_to_the_limit(tmp_path):

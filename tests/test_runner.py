@@ -14,30 +14,14 @@ import time
 from pathlib import Path
 
 from sar.errors import RunInterrupted
+from sar.experiments.phases import FilePhase
 from sar.experiments.runner import HEAVY, LocalBackend
 from sar.experiments.scheduler import read_attempts, schedule
 
 
 @dataclasses.dataclass(frozen=True)
-class ProbePhase:
+class ProbePhase(FilePhase):
     """Writes what its worker process looks like when its phase starts."""
-
-    key: Path
-    needs: tuple[Path, ...] = ()
-    steps: int = 0
-
-    @property
-    def log_path(self) -> Path:
-        return self.key.parent / "log.txt"
-
-    def done(self) -> bool:
-        return self.key.is_file()
-
-    def steps_done(self) -> int:
-        return 0
-
-    def describe(self) -> str:
-        return "probe"
 
     def run(self) -> None:
         import torch

@@ -333,4 +333,35 @@ class SubsetPhase(DerivedBasisPhase):
         self.save(basis, {"kind": f"first {self.count} synergies", "of": str(self.synergy_dir)})
 
 
-Phase = TrainPhase | SynergyPhase | EvalPhase | SubsetPhase
+@dataclass(frozen=True)
+class FilePhase:
+    """The smallest phase: done once the file ``key`` exists, its log (and ``attempts.jsonl``) beside it.
+
+    A base for a phase of one's own, which only writes :meth:`run` (writing ``key`` last); the scheduler
+    and both backends take it as they take the phases above. The runner's tests and
+    benchmarks/startup.py build their stand-in phases on it.
+    """
+
+    key: Path
+    needs: tuple[Path, ...] = ()
+    steps: int = 0
+    """Its share of the progress bar (0: a phase that trains nothing)."""
+
+    @property
+    def log_path(self) -> Path:
+        return self.key.parent / "log.txt"
+
+    def done(self) -> bool:
+        return self.key.is_file()
+
+    def steps_done(self) -> int:
+        return 0
+
+    def describe(self) -> str:
+        return f"{type(self).__name__} -> {self.key}"
+
+    def run(self) -> None:
+        raise NotImplementedError(f"{type(self).__name__} must say what it does: write run()")
+
+
+Phase = TrainPhase | SynergyPhase | EvalPhase | SubsetPhase | FilePhase
