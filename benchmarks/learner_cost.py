@@ -11,6 +11,12 @@ it times ``--updates`` gradient updates (batch 256) and 250 vector steps of coll
 (the policy acting, the envs stepping, the buffer storing). Medians over rounds. Derived: samples per
 second at the candidate's updates per sample = 1 / (collect s per sample + updates per sample x s per
 update), and each one's ratio to ``sac``. Prints one JSON object (the last line).
+
+``--critic-grads`` adds, for each candidate, a twin ``NAME+critic-grads`` whose actor loss also computes the
+critic weights' gradients, as stable-baselines3 does on its own (:mod:`sar.frozen_critic` undone), timed in
+the same rounds; ``frozen_critic_update_ratio`` is the candidate's update time over its twin's.
+
+    python benchmarks/learner_cost.py --algos sac --critic-grads --rounds 5 --updates 50
 """
 
 from __future__ import annotations
@@ -42,10 +48,17 @@ def build(name: str) -> Any:
     from sar.agents import Agent, make_vec_env
     from sar.envs import make_env
 
-    cfg = replace(_agent(name), learning_starts=2000)
+    base, plus, extra = name.partition("+")
+    cfg = replace(_agent(base), learning_starts=2000)
     venv = make_vec_env([lambda: make_env(ENV)] * cfg.n_envs, cfg)
     agent = Agent.create(cfg, venv, seed=0)
     agent.model.learn(2000)  # random actions into the buffer (learning starts at 2000), no update yet
+    if extra == "critic-grads":
+        from sar.frozen_critic import unfreeze
+
+        unfreeze(agent.model)
+    elif plus:
+        raise SystemExit(f"{name}: the only suffix is +critic-grads")
     return agent
 
 
@@ -94,9 +107,12 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--updates", type=int, default=50)
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--critic-grads", action="store_true", help="also time each with critic grads kept")
     args = parser.parse_args()
     torch.set_num_threads(1)
     names = [n.strip() for n in args.algos.split(",") if n.strip()]
+    if args.critic_grads:
+        names = [m for n in names for m in (n, f"{n}+critic-grads")]
     agents = {n: build(n) for n in names}
     for agent in agents.values():  # warm-up: first calls allocate
         time_updates(agent, 3)
@@ -129,6 +145,11 @@ def main() -> None:
         for r in result["candidates"].values():
             r["update_cost_vs_sac"] = round(r["update_ms"] / base["update_ms"], 2)
             r["samples_per_s_vs_sac"] = round(r["samples_per_s"] / base["samples_per_s"], 3)
+    for n, r in result["candidates"].items():
+        if f"{n}+critic-grads" in result["candidates"]:
+            r["frozen_critic_update_ratio"] = round(
+                r["update_ms"] / result["candidates"][f"{n}+critic-grads"]["update_ms"], 3
+            )
     if args.out:
         args.out.write_text(json.dumps(result, indent=1))
     print(json.dumps(result))

@@ -264,11 +264,17 @@ def policy_kwargs(config: AgentConfig) -> dict[str, Any]:
     }
 
 
-def _set_precision(model: Any, config: AgentConfig) -> None:
+def _prepare(model: Any, config: AgentConfig) -> None:
+    """What a built or loaded model gets before it trains: bf16 products where asked for
+    (:mod:`sar.precision`), and no critic weight gradients in the actor's loss (:mod:`sar.frozen_critic`:
+    the same numbers, fewer products). Neither is saved with the model, so both are applied on every load."""
+    from sar.frozen_critic import freeze_critic_in_actor_loss  # imports torch
+
     if resolve_precision(config.precision, str(model.device)) is Precision.BF16:
-        from sar.precision import use_bf16_matmuls  # imports torch: only when asked for
+        from sar.precision import use_bf16_matmuls
 
         use_bf16_matmuls(model.policy)
+    freeze_critic_in_actor_loss(model)
 
 
 def make_vec_env(env_fns: Sequence[Callable[[], gym.Env]], config: AgentConfig) -> Any:
@@ -306,7 +312,7 @@ class Agent:
             device=config.device,
             verbose=0,
         )
-        _set_precision(model, config)
+        _prepare(model, config)
         return cls(model, config, venv)
 
     @classmethod
@@ -324,7 +330,7 @@ class Agent:
         )
         model.num_timesteps = 0
         model.set_random_seed(seed)
-        _set_precision(model, config)
+        _prepare(model, config)
         load_normalizer(venv, directory / "obs_norm.npz")
         return cls(model, config, venv)
 
@@ -369,7 +375,7 @@ class Agent:
             raise SarError(f"{directory}: no model.zip; not a saved agent")
         check_before_unpickling(directory)
         model = algo_class(config.algo).load(directory / "model.zip", env=venv, device=config.device)
-        _set_precision(model, config)
+        _prepare(model, config)
         if venv is None:
             return cls(model, config, FrozenNormalizer.load(directory / "obs_norm.npz"))
         load_normalizer(venv, directory / "obs_norm.npz")
