@@ -12,11 +12,14 @@ it times ``--updates`` gradient updates (batch 256) and 250 vector steps of coll
 second at the candidate's updates per sample = 1 / (collect s per sample + updates per sample x s per
 update), and each one's ratio to ``sac``. Prints one JSON object (the last line).
 
-``--critic-grads`` adds, for each candidate, a twin ``NAME+critic-grads`` whose actor loss also computes the
-critic weights' gradients, as stable-baselines3 does on its own (:mod:`sar.frozen_critic` undone), timed in
-the same rounds; ``frozen_critic_update_ratio`` is the candidate's update time over its twin's.
+``--critic-grads`` measures, instead, what :mod:`sar.frozen_critic` saves: on each candidate's own agent,
+``--rounds`` pairs of ``--updates`` updates with the freeze and without it (the critic weights' gradients
+computed in the actor's loss, as stable-baselines3 does on its own), the order alternating pair by pair, so
+both halves of a pair see the same machine; the median and quartiles of the pairs' time ratios, and the
+floating-point operations of one update each way as torch's profiler counts them (matrix products), which
+do not depend on how busy the machine is.
 
-    python benchmarks/learner_cost.py --algos sac --critic-grads --rounds 5 --updates 50
+    python benchmarks/learner_cost.py --algos sac --critic-grads --rounds 40 --updates 10
 """
 
 from __future__ import annotations
@@ -48,17 +51,10 @@ def build(name: str) -> Any:
     from sar.agents import Agent, make_vec_env
     from sar.envs import make_env
 
-    base, plus, extra = name.partition("+")
-    cfg = replace(_agent(base), learning_starts=2000)
+    cfg = replace(_agent(name), learning_starts=2000)
     venv = make_vec_env([lambda: make_env(ENV)] * cfg.n_envs, cfg)
     agent = Agent.create(cfg, venv, seed=0)
     agent.model.learn(2000)  # random actions into the buffer (learning starts at 2000), no update yet
-    if extra == "critic-grads":
-        from sar.frozen_critic import unfreeze
-
-        unfreeze(agent.model)
-    elif plus:
-        raise SystemExit(f"{name}: the only suffix is +critic-grads")
     return agent
 
 
@@ -87,6 +83,50 @@ def time_collection(agent: Any, steps: int = 250) -> float:
     return (time.perf_counter() - start) / (steps * model.n_envs)
 
 
+def update_flops(agent: Any, updates: int = 6) -> float:
+    """Floating-point operations per update, as torch's profiler counts them (matrix products), over 6
+    updates: CrossQ updates its actor every third (policy_delay 3)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU], with_flops=True) as prof:
+        time_updates(agent, updates)
+    return float(sum(e.flops for e in prof.key_averages())) / updates
+
+
+def critic_grads_cost(agent: Any, pairs: int, updates: int) -> dict[str, Any]:
+    """Update time with :mod:`sar.frozen_critic` over without, paired on one agent (module docstring)."""
+    from sar.agents import resolve_precision
+    from sar.frozen_critic import freeze_critic_in_actor_loss, unfreeze
+
+    def timed(frozen: bool) -> float:
+        (freeze_critic_in_actor_loss if frozen else unfreeze)(agent.model)
+        return time_updates(agent, updates)
+
+    flops = {}
+    for frozen in (True, False):
+        timed(frozen)  # warm-up
+        (freeze_critic_in_actor_loss if frozen else unfreeze)(agent.model)
+        flops[frozen] = update_flops(agent)
+    ratios, times = [], {True: [], False: []}
+    for i in range(pairs):
+        order = (True, False) if i % 2 == 0 else (False, True)
+        t = {frozen: timed(frozen) for frozen in order}
+        ratios.append(t[True] / t[False])
+        for frozen in t:
+            times[frozen].append(t[frozen])
+    freeze_critic_in_actor_loss(agent.model)
+    q1, median, q3 = statistics.quantiles(ratios, n=4)
+    return {
+        "pairs": pairs, "updates_per_half": updates,
+        "precision": resolve_precision(agent.config.precision).value,
+        "update_ms_frozen": round(statistics.median(times[True]) * 1e3, 2),
+        "update_ms_with_critic_grads": round(statistics.median(times[False]) * 1e3, 2),
+        "time_ratio_median": round(median, 3), "time_ratio_quartiles": [round(q1, 3), round(q3, 3)],
+        "gflop_frozen": round(flops[True] / 1e9, 4), "gflop_with_critic_grads": round(flops[False] / 1e9, 4),
+        "flop_ratio": round(flops[True] / flops[False], 4),
+    }  # fmt: skip
+
+
 def _cpu_model() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -107,12 +147,16 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--updates", type=int, default=50)
     parser.add_argument("--out", type=Path)
-    parser.add_argument("--critic-grads", action="store_true", help="also time each with critic grads kept")
+    parser.add_argument("--critic-grads", action="store_true", help="what sar.frozen_critic saves, instead")
     args = parser.parse_args()
     torch.set_num_threads(1)
     names = [n.strip() for n in args.algos.split(",") if n.strip()]
     if args.critic_grads:
-        names = [m for n in names for m in (n, f"{n}+critic-grads")]
+        result = {n: critic_grads_cost(build(n), args.rounds, args.updates) for n in names}
+        if args.out:
+            args.out.write_text(json.dumps(result, indent=1))
+        print(json.dumps(result))
+        return
     agents = {n: build(n) for n in names}
     for agent in agents.values():  # warm-up: first calls allocate
         time_updates(agent, 3)
@@ -145,11 +189,6 @@ def main() -> None:
         for r in result["candidates"].values():
             r["update_cost_vs_sac"] = round(r["update_ms"] / base["update_ms"], 2)
             r["samples_per_s_vs_sac"] = round(r["samples_per_s"] / base["samples_per_s"], 3)
-    for n, r in result["candidates"].items():
-        if f"{n}+critic-grads" in result["candidates"]:
-            r["frozen_critic_update_ratio"] = round(
-                r["update_ms"] / result["candidates"][f"{n}+critic-grads"]["update_ms"], 3
-            )
     if args.out:
         args.out.write_text(json.dumps(result, indent=1))
     print(json.dumps(result))
