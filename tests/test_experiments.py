@@ -210,12 +210,13 @@ class Shout(FilePhase):
         self.key.write_text(self.word)
 
 
-def test_a_phase_of_ones_own_needs_only_run(tmp_path, capfd):
-    made, bare = tmp_path / "made", tmp_path / "bare"
-    outcome = execute([Shout(made, word="hello"), FilePhase(bare)], jobs=1, poll_s=0.05, retries=0)
+def test_a_phase_of_ones_own_needs_only_run(tmp_path):
+    made, bare = tmp_path / "made", tmp_path / "bare" / "out"
+    outcome = execute([Shout(made, word="hello"), FilePhase(bare)], jobs=2, poll_s=0.05, retries=0)
     assert [p.key for p in outcome.done] == [made] and made.read_text() == "hello"
     assert [p.key for p in outcome.failed] == [bare]
-    assert "FilePhase must say what it does: write run()" in capfd.readouterr().err  # no log file asked for
+    # with 2 jobs each worker writes to its phase's log.txt (a forkserver started earlier keeps its stderr)
+    assert "FilePhase must say what it does: write run()" in (tmp_path / "bare" / "log.txt").read_text()
     assert [p.key for p in execute([Shout(made)], jobs=1, poll_s=0.05).skipped] == [made]
 
 
