@@ -104,8 +104,7 @@ def critic_grads_cost(agent: Any, pairs: int, updates: int) -> dict[str, Any]:
 
     flops = {}
     for frozen in (True, False):
-        timed(frozen)  # warm-up
-        (freeze_critic_in_actor_loss if frozen else unfreeze)(agent.model)
+        timed(frozen)  # warm-up; leaves the agent frozen or not for the count
         flops[frozen] = update_flops(agent)
     ratios, times = [], {True: [], False: []}
     for i in range(pairs):
