@@ -261,6 +261,16 @@ def _attempts(run: Path) -> list[dict]:
     return [json.loads(line) for line in (run / "attempts.jsonl").read_text().splitlines()]
 
 
+def _live_glob(root: Path, pattern: str) -> list[Path]:
+    """``root.glob(pattern)`` under a running sweep: a checkpoint directory rotated away (``checkpoint.1`` ->
+    ``checkpoint.2``) between being listed and being entered makes that glob fail; such a look finds nothing
+    this time and the caller looks again."""
+    try:
+        return sorted(root.glob(pattern))
+    except FileNotFoundError:
+        return []
+
+
 def _train_dirs(root: Path) -> list[Path]:
     return sorted(p.parent for p in root.rglob("config.yaml"))
 
@@ -310,7 +320,7 @@ def test_ray_sweep_survives_a_killed_worker_and_matches_the_local_sweep(ray_clus
     # kill the Ray worker process of the first SAR-RL run seen between its checkpoint and its end
     victim, at, deadline = None, 0, time.time() + 400
     while victim is None and sweep.poll() is None and time.time() < deadline:
-        for state in sorted(out.glob("reorient/smoke/seed0/**/checkpoint/state.json")):
+        for state in _live_glob(out, "reorient/smoke/seed0/**/checkpoint/state.json"):
             run_dir = state.parent.parent
             try:
                 at = json.loads(state.read_text())["num_timesteps"]
