@@ -13,9 +13,12 @@ weights, replay buffers and TensorBoard logs stay where they are.
 
 from __future__ import annotations
 
+import fnmatch
 import shutil
 import sys
 from pathlib import Path
+
+from sar.files import walk_results
 
 KEEP = (
     "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
@@ -24,15 +27,18 @@ KEEP = (
 
 
 def export(src: Path, dest: Path) -> list[Path]:
-    """Copy every file under ``src`` matching :data:`KEEP` (relative to its run folder) to ``dest``."""
+    """Copy every file under ``src`` matching :data:`KEEP` (relative to its run folder) to ``dest``; safe
+    beside a sweep that is writing ``src`` (checkpoints, which it rotates, are never entered)."""
     copied = []
-    for pattern in KEEP:
-        for path in sorted(src.rglob(pattern)):
-            if "checkpoint" in path.parent.name or "final" in path.parent.parts[len(src.parts) :]:
+    for here, dirs, files in walk_results(src):
+        dirs[:] = [d for d in dirs if d != "final"]  # the final model: weights only
+        for name in files:
+            rel = f"eval/{name}" if here.name == "eval" else name
+            if not any(fnmatch.fnmatch(rel, pattern) for pattern in KEEP):
                 continue
-            target = dest / path.relative_to(src)
+            target = dest / (here / name).relative_to(src)
             target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(path, target)
+            shutil.copy2(here / name, target)
             copied.append(target)
     return copied
 

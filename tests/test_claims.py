@@ -88,3 +88,28 @@ def test_an_evaluation_of_one_repeated_episode_is_said_to_have_no_interval(tmp_p
     rough = [r for r in rows.values() if "rough" in r.claim.text and "zero-shot" in r.claim.text]
     assert flat and flat[0].verdict.endswith("so its interval is a point")
     assert rough and "interval is a point" not in rough[0].verdict  # 50 distinct rough-terrain episodes
+
+
+def test_results_are_read_beside_a_live_run_that_rotates_its_checkpoints(tmp_path):
+    import shutil
+
+    shutil.copytree(
+        Path(__file__).parents[1] / "docs/results/locomotion-quick", tmp_path / "locomotion-quick"
+    )
+    (before,) = find_experiments(tmp_path)
+    # a run being written: its checkpoints (whatever they hold) are not results, and are not entered
+    e2e = tmp_path / "locomotion-quick/seed0/e2e"
+    for name in ("checkpoint", "checkpoint.1", "checkpoint.tmp"):
+        (e2e / name).mkdir()
+        shutil.copy(e2e / "config.yaml", e2e / name / "config.yaml")
+    (after,) = find_experiments(tmp_path)
+    assert [r.path for r in after.runs] == [r.path for r in before.runs]
+    # a directory renamed away between being listed and being entered (Path.rglob raises there)
+    from sar.files import walk_results
+
+    seen = []
+    for here, dirs, _ in walk_results(tmp_path):
+        seen.append(here)
+        if here == tmp_path / "locomotion-quick/seed0":
+            shutil.rmtree(here / dirs[0])
+    assert tmp_path / "locomotion-quick/seed0" in seen and not any("checkpoint" in p.name for p in seen)

@@ -7,8 +7,10 @@ One writer and one reader, so that every file a run or a sweep leaves behind is 
 from __future__ import annotations
 
 import csv
+import fnmatch
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -101,3 +103,24 @@ def file_sha256(path: str | Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def _is_checkpoint(name: str) -> bool:
+    return name == "checkpoint" or name.startswith("checkpoint.")  # .1, .2, .tmp, .damaged
+
+
+def walk_results(root: Path) -> Iterator[tuple[Path, list[str], list[str]]]:
+    """``os.walk`` over a results folder that a run or a sweep may be writing: checkpoint directories (which
+    :mod:`sar.checkpoints` rotates by renaming) are not entered, and a directory that vanishes between being
+    listed and being entered is skipped, where ``Path.rglob`` raises FileNotFoundError (Python < 3.13).
+    Names come sorted; pruning ``dirs`` in place prunes the walk, as with ``os.walk``."""
+    for here, dirs, files in os.walk(root):  # onerror=None: a vanished directory is skipped
+        dirs[:] = sorted(d for d in dirs if not _is_checkpoint(d))
+        yield Path(here), dirs, sorted(files)
+
+
+def find_in_results(root: Path, pattern: str) -> list[Path]:
+    """The files under ``root`` whose names match ``pattern`` (fnmatch), outside checkpoints, sorted; safe
+    on a folder a live run writes (:func:`walk_results`)."""
+    found = [here / f for here, _, files in walk_results(root) for f in files if fnmatch.fnmatch(f, pattern)]
+    return sorted(found)

@@ -16,7 +16,7 @@ from typing import Any
 
 from sar.evaluate import EvalResult
 from sar.experiments import RECIPES
-from sar.files import read_table
+from sar.files import find_in_results, read_table, walk_results
 from sar.report.summary import EXPERIMENT_FILE, eval_row, variant_of
 from sar.runconfig import Method, TrainConfig
 from sar.rundir import CONTRIBUTIONS
@@ -93,8 +93,12 @@ def find_experiments(results: str | Path) -> list[Experiment]:
     results = Path(results)
     if not results.is_dir():
         raise ValueError(f"{results}: no such folder; give the --out of `sar run` (e.g. runs)")
-    roots = sorted({p.parent for p in results.rglob("seed*") if p.is_dir() and SEED_DIR.match(p.name)})
-    roots = [r for r in roots if not any(SEED_DIR.match(part) for part in r.relative_to(results).parts)]
+    roots = []
+    for here, dirs, _ in walk_results(results):
+        if any(SEED_DIR.match(d) for d in dirs):
+            roots.append(here)
+        dirs[:] = [d for d in dirs if not SEED_DIR.match(d)]  # a seed holds no experiments of its own
+    roots.sort()
     if SEED_DIR.match(results.name):
         roots = [results.parent]
     return [read_experiment(root) for root in roots]
@@ -109,7 +113,7 @@ def read_experiment(root: Path) -> Experiment:
         fit = seed_dir / "synergies" / "fit.json"
         if fit.is_file():
             experiment.fits[int(SEED_DIR.match(seed_dir.name).group(1))] = json.loads(fit.read_text())
-        for cfg in sorted(seed_dir.rglob("config.yaml")):
+        for cfg in find_in_results(seed_dir, "config.yaml"):
             run = _read_run(cfg.parent, seed_dir, play_steps)
             experiment.runs.append(run)
             experiment.rows += _rows(run, seed_dir)

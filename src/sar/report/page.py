@@ -15,6 +15,7 @@ from typing import Any
 import jinja2
 
 from sar import __version__
+from sar.files import find_in_results
 from sar.report.ablations import ablation_figures
 from sar.report.claims import RULE, claims_table, page_rows, untested
 from sar.report.collect import Experiment, find_experiments
@@ -84,7 +85,7 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
 
 
 def _videos(e: Experiment, out: Path, index: int) -> list[dict[str, str]]:
-    found = sorted(p for ext in ("mp4", "webm") for p in e.root.rglob(f"*.{ext}"))
+    found = find_in_results(e.root, "*.mp4") + find_in_results(e.root, "*.webm")
     videos = []
     for i, path in enumerate(found):
         target = out / f"e{index}" / "videos" / f"{i:02d}-{path.name}"
