@@ -41,7 +41,7 @@ def hold_error(env_id: str, basis: SynergyBasis, frames: np.ndarray, decoding: s
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--steps", type=int, default=8)
     parser.add_argument("--frames", type=int, default=20)
     args = parser.parse_args()

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("run", type=Path, help="a finished run directory (with final/)")
     parser.add_argument("--env", default="myoHandReorient100-v0")
     parser.add_argument("--episodes", type=int, default=1000)

@@ -114,7 +114,7 @@ def main() -> None:
     from sar.files import read_table
     from sar.runconfig import TrainConfig
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--kills", type=int, default=20)
     parser.add_argument("--damage", type=int, default=3)

@@ -141,7 +141,7 @@ def main() -> None:
 
     from sar.agents import resolve_precision
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--algos", default="sac,tqc,crossq,simba")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--updates", type=int, default=50)

@@ -40,7 +40,7 @@ PARTS = [
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--samples", type=int, default=4000)
     parser.add_argument("--warmup", type=int, default=2000)
     parser.add_argument("--precision", default="fp32")

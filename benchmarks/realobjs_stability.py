@@ -48,7 +48,7 @@ def measure(env_id: str, episodes: int) -> dict[str, float | int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()

@@ -78,7 +78,7 @@ def measure(envs: list[str], steps: int) -> dict[str, dict[str, float]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--envs", default=",".join(ENVS))
     parser.add_argument("--out", type=Path)

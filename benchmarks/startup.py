@@ -97,7 +97,7 @@ def phase_start(repeats: int) -> dict[str, object]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--src", action="append", help="a src/ folder to import sar from (repeatable)")
     parser.add_argument("--phase-repeats", type=int, default=5, help="phase starts per kind (0: skip)")

@@ -337,7 +337,7 @@ def machine() -> dict[str, Any]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--updates", type=int, default=1000, help="gradient updates measured per config")
     parser.add_argument("--out", type=Path, help="also write the JSON here")
     args = parser.parse_args()

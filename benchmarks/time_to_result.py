@@ -302,7 +302,7 @@ def main() -> None:
     from sar.errors import SarError
     from sar.files import read_table
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--task", choices=sorted(TASKS), default="reorient8")
     parser.add_argument("--algos", default="sac,crossq,simba", help="candidates, comma-separated")
