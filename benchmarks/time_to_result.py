@@ -18,13 +18,26 @@ at seed 0 first), and running the same command again resumes unfinished runs
 from their checkpoints. A run ends at ``--samples`` or after ``--hours`` of training wall-clock.
 
 What the JSON (last line printed; also ``OUT/time_to_result.json``) holds, per candidate:
-- ``curve``: mean over seeds and a 95% bootstrap band (over seeds) at each evaluation step, and on a
-  wall-clock grid (each seed's last evaluation at or before the time);
-- ``to_sac_level``: samples and wall-clock until the seed-mean curve first holds SAC's final level (the mean
-  over SAC's seeds of each seed's last 3 evaluations) for two evaluations in a row, and each seed's own;
-  ``fraction_of_sac_time``: that wall-clock over SAC's own;
-- ``at_equal_wall_clock``: the level (mean and band) at the shortest total training time of all runs;
-- ``worse_per_sample_than_sac``: evaluation steps after 50k samples where its band lies wholly below SAC's;
+- ``curve``: on the evaluation steps every seed of the candidate has (runs stop after ``--hours``, so seeds
+  end at different sample counts; the curve ends with the shortest), the mean over seeds, a percentile
+  bootstrap band over seeds (with 3 seeds this is about the range of the seeds, not a 95% interval), ``n``
+  seeds, and ``train_s``, the mean over seeds of the training wall-clock at that step; and on a wall-clock
+  grid (each seed's last evaluation at or before the time);
+- ``final_level``: the mean of the curve's last 3 points (= the mean over seeds of each seed's last 3
+  evaluations among those steps);
+- ``to_sac_level``: samples and wall-clock until the seed-mean curve holds SAC's final level for two
+  evaluations in a row (the time of the first of the two; the untrained step 0 never counts), and each
+  seed's own; ``fraction_of_sac_time``: that wall-clock over SAC's time to its own level, which is the same
+  measure on SAC's curve, or, where SAC's curve never holds its level twice in a row (noise around its
+  plateau), its whole training (the curve's last point); SAC's own fraction is 1 either way, and
+  ``sac_level.reached_by_sac`` says which;
+- ``at_equal_wall_clock``: the level (mean and band) at the earliest time by which every run of every
+  candidate has had its last evaluation;
+- ``worse_per_sample_than_sac``: evaluation steps from 50k samples on (50k included) where its band lies
+  wholly below SAC's at the same step (SAC's nearest evaluation within half an evaluation interval);
+- ``pick``: the rule of docs/performance.md applied: among candidates with ``worse_per_sample_than_sac``
+  empty, the smallest ``fraction_of_sac_time``, and whether it meets the target (at most 1/3); no pick
+  when any candidate has fewer than 3 seeds;
 - with ``--reference`` (a reference run directory, e.g. the committed one) or the ``reference``
   candidate: the reference level (mean of its last 3 evaluations), its wall-clock to that level (two in a
   row, else its whole training), and each candidate's time to that level as a fraction of it. A reference
@@ -58,7 +71,11 @@ LEVEL_LAST = 3
 """A run's level: the mean of its last 3 evaluations (one 100-episode evaluation of one policy swings
 +-0.1 on Reorient8)."""
 AFTER = 50_000
-"""Per-sample comparison from this many samples on (the issue's 'after 50k samples')."""
+"""Per-sample comparison from this many samples on (the issue's 'after 50k samples'; 50k included)."""
+MIN_SEEDS = 3
+"""No pick with fewer seeds per candidate (docs/performance.md)."""
+TARGET = 1 / 3
+"""The issue's target: SAC's final level in at most a third of SAC's wall-clock."""
 
 
 def agent_for(name: str) -> Any:
@@ -133,11 +150,30 @@ def level(evals: list[dict[str, str]], column: str, last: int = LEVEL_LAST) -> f
 
 def first_holding(ys: list[float], target: float) -> int | None:
     """Index of the first of two evaluations in a row at or above ``target`` (to float rounding: a level
-    is a mean of the very values it is compared with)."""
+    is a mean of the very values it is compared with), from index 1 on: the untrained policy's evaluation
+    at step 0 reaches nothing."""
     for i, (a, b) in enumerate(pairwise(ys)):
-        if min(a, b) >= target - 1e-9:
+        if i >= 1 and min(a, b) >= target - 1e-9:
             return i
     return None
+
+
+def checked(rows: list[dict[str, str]], column: str, where: str) -> list[dict[str, str]]:
+    """``rows`` of an evals.csv, refused (SarError naming the file and row) where a step, a wall-clock or
+    the measure is missing or not a finite number: one NaN would silently drop a step from a band."""
+    from sar.errors import SarError
+
+    for i, row in enumerate(rows, start=2):
+        for key in ("step", "time/train_s", column):
+            try:
+                ok = np.isfinite(float(row.get(key) or "nan"))
+            except ValueError:
+                ok = False
+            if not ok:
+                raise SarError(
+                    f"{where} line {i}: no finite {key} ({row.get(key)!r}); rerun or remove that run"
+                )
+    return rows
 
 
 def on_time_grid(evals: list[dict[str, str]], column: str, grid: np.ndarray) -> np.ndarray:
@@ -157,7 +193,7 @@ def summarise(runs: dict[str, dict[int, list[dict[str, str]]]], column: str) -> 
     out: dict[str, Any] = {}
     for name, seeds in runs.items():
         curves = [([float(r["step"]) for r in ev], [float(r[column]) for r in ev]) for ev in seeds.values()]
-        steps, mean, lo, hi = curve_band(curves)
+        steps, mean, lo, hi = curve_band(curves)  # on the steps every seed has
         at_step_time = [
             float(np.mean([next(float(r["time/train_s"]) for r in ev if float(r["step"]) == s)
                            for ev in seeds.values()]))
@@ -165,7 +201,10 @@ def summarise(runs: dict[str, dict[int, list[dict[str, str]]]], column: str) -> 
         ]  # fmt: skip
         timed = np.array([on_time_grid(ev, column, grid) for ev in seeds.values()])
         at_time = [bootstrap_mean(col[~np.isnan(col)]) if (~np.isnan(col)).any() else None for col in timed.T]
-        final = bootstrap_mean([level(ev, column) for ev in seeds.values()])
+        common = {float(s) for s in steps[-LEVEL_LAST:]}
+        final = bootstrap_mean(
+            [level([r for r in ev if float(r["step"]) in common], column) for ev in seeds.values()]
+        )
         out[name] = {
             "seeds": sorted(seeds),
             "curve": {
@@ -173,6 +212,7 @@ def summarise(runs: dict[str, dict[int, list[dict[str, str]]]], column: str) -> 
                 "mean": mean.tolist(),
                 "lo": lo.tolist(),
                 "hi": hi.tolist(),
+                "n": len(seeds),
                 "train_s": at_step_time,
             },
             "curve_wall_clock": {
@@ -209,13 +249,51 @@ def time_to(
 
 
 def worse_per_sample(mine: dict[str, Any], sac: dict[str, Any], after: int = AFTER) -> list[int]:
-    """Evaluation steps >= ``after`` where ``mine``'s band lies wholly below SAC's."""
+    """Evaluation steps >= ``after`` where ``mine``'s band lies wholly below SAC's at SAC's nearest step
+    within half of SAC's evaluation interval (a learner with more samples per rollout evaluates at, say,
+    25,008 rather than 25,000). Refused when no step from ``after`` on has such a partner: an empty list
+    must mean "never worse", not "never compared"."""
+    from sar.errors import SarError
+
     a, b = mine["curve"], sac["curve"]
-    theirs = dict(zip(b["samples"], b["lo"], strict=True))
-    return [
-        int(s) for s, hi in zip(a["samples"], a["hi"], strict=True)
-        if s >= after and s in theirs and hi < theirs[s]
-    ]  # fmt: skip
+    theirs = np.array(b["samples"], dtype=float)
+    tol = float(np.min(np.diff(theirs))) / 2 if theirs.size > 1 else 0.0
+    worse, compared = [], 0
+    for s, hi in zip(a["samples"], a["hi"], strict=True):
+        if s < after:
+            continue
+        j = int(np.argmin(np.abs(theirs - s)))
+        if abs(theirs[j] - s) <= tol:
+            compared += 1
+            if hi < b["lo"][j]:
+                worse.append(int(s))
+    if not compared:
+        raise SarError(
+            f"no evaluation from {after:,} samples on lines up with SAC's (steps {a['samples']} against "
+            f"{b['samples']}): train both longer or evaluate them at the same steps"
+        )
+    return worse
+
+
+def pick(candidates: dict[str, Any], min_seeds: int = MIN_SEEDS, target: float = TARGET) -> dict[str, Any]:
+    """The pre-written rule (docs/performance.md): the smallest ``fraction_of_sac_time`` among candidates
+    with ``worse_per_sample_than_sac`` empty; none with fewer than ``min_seeds`` seeds per candidate."""
+    few = {
+        n: len(s["seeds"]) for n, s in candidates.items() if n != "reference" and len(s["seeds"]) < min_seeds
+    }
+    if few:
+        return {"candidate": None, "why": f"fewer than {min_seeds} seeds: {few}; no verdict yet"}
+    eligible = {
+        n: s["fraction_of_sac_time"] for n, s in candidates.items()
+        if n != "reference" and not s["worse_per_sample_than_sac"] and s["fraction_of_sac_time"] is not None
+    }  # fmt: skip
+    if not eligible:
+        return {"candidate": None, "why": "no candidate reaches SAC's level without being worse per sample"}
+    best = min(eligible, key=lambda n: eligible[n])
+    return {
+        "candidate": best, "fraction_of_sac_time": eligible[best], "meets_target": eligible[best] <= target,
+        "target": target, "eligible": eligible,
+    }  # fmt: skip
 
 
 def compare(
@@ -231,14 +309,19 @@ def compare(
     if "sac" in summary:
         sac_level = summary["sac"]["final_level"]["mean"]
         sac_time = time_to(summary["sac"], runs["sac"], column, sac_level)["mean_curve"]
-        totals = list(summary["sac"]["train_s_total"].values())
-        sac_s = sac_time["train_s"] if sac_time else float(np.mean(totals))
-        result["sac_level"] = {"level": sac_level, "train_s": sac_s, "reached_by_sac": sac_time is not None}
+        sac_s = sac_time["train_s"] if sac_time else summary["sac"]["curve"]["train_s"][-1]
+        result["sac_level"] = {
+            "level": sac_level, "train_s": sac_s, "reached_by_sac": sac_time is not None,
+            "how": "mean of SAC's curve's last 3 points; its time: the first of two in a row at the level, "
+                   "else its whole training (the curve's last point)",
+        }  # fmt: skip
         for name, s in summary.items():
             s["to_sac_level"] = time_to(s, runs[name], column, sac_level)
             reached = s["to_sac_level"]["mean_curve"]
             s["fraction_of_sac_time"] = reached["train_s"] / sac_s if reached else None
             s["worse_per_sample_than_sac"] = worse_per_sample(s, summary["sac"])
+        summary["sac"]["fraction_of_sac_time"] = 1.0  # by definition, also where it never held its level
+        result["pick"] = pick(summary)
     if reference is None and "reference" in runs:
         reference, reference_source = runs["reference"][min(runs["reference"])], "this benchmark's run"
     if reference:
@@ -292,15 +375,38 @@ def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
         ax.set_ylabel(f"{task['label']}, {task['episodes']} evaluation episodes")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
-    fig.suptitle(f"Time to a result on {task['env']}: mean over seeds, 95% bootstrap band", fontsize=11)
+    fig.suptitle(
+        f"Time to a result on {task['env']}: mean over seeds, bootstrap band over seeds (3 seeds: about "
+        "their range)",
+        fontsize=11,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     fig.savefig(path.with_suffix(".svg"))
 
 
-def main() -> None:
+def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | None) -> dict[str, Any]:
+    """:func:`compare` on the runs' evals.csv files as they are on disk (checked first)."""
     from sar.errors import SarError
     from sar.files import read_table
+
+    evals: dict[str, dict[int, list[dict[str, str]]]] = {}
+    for (name, seed), run in runs.items():
+        rows = checked(read_table(run / "evals.csv"), column, str(run / "evals.csv"))
+        if rows:
+            evals.setdefault(name, {})[seed] = rows
+    if not evals:
+        raise SarError("no run has evaluations yet; run the same command again")
+    ref = (
+        checked(read_table(reference / "evals.csv"), column, str(reference / "evals.csv"))
+        if reference
+        else None
+    )
+    return compare(evals, column, ref, str(reference) if reference else None)
+
+
+def main() -> None:
+    from sar.errors import SarError
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--out", type=Path, required=True)
@@ -367,19 +473,15 @@ def main() -> None:
             sys.exit("stopped; run the same command again to resume")
     if failed:
         sys.exit(f"{', '.join(f'{n} seed {s}' for n, s in failed)} failed; see the .log beside each run")
-    evals: dict[str, dict[int, list[dict[str, str]]]] = {}
-    for (name, seed), run in runs.items():
-        rows = read_table(run / "evals.csv")
-        if rows:
-            evals.setdefault(name, {})[seed] = rows
-    if not evals:
-        sys.exit("no run has evaluations yet; run the same command again")
-    reference = read_table(args.reference / "evals.csv") if args.reference else None
-    result = {
-        "task": args.task, "env": task["env"], "metric": task["column"], "eval_episodes": task["episodes"],
-        "configs": {n: agent_for(n).to_dict() for n in names},
-        **compare(evals, task["column"], reference, str(args.reference) if args.reference else None),
-    }  # fmt: skip
+    try:
+        result = {
+            "task": args.task, "env": task["env"], "metric": task["column"],
+            "eval_episodes": task["episodes"], "configs": {n: agent_for(n).to_dict() for n in names},
+            **analyse(runs, task["column"], args.reference),
+        }  # fmt: skip
+    except SarError as exc:
+        print(f"time_to_result: {exc}", file=sys.stderr)
+        sys.exit(2)
     (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
     plot(result, task, args.out / "time_to_result.png")
     print(json.dumps(result))

@@ -61,3 +61,74 @@ def test_candidate_names_give_the_quick_run_settings_with_each_learners_defaults
     assert (ref.n_envs, ref.updates_per_step, ref.precision.value) == (1, 1.0, "fp32")
     with pytest.raises(ValueError, match="unknown candidate 'ppo'"):
         ttr.agent_for("ppo")
+
+
+def _three(values, seconds_per_eval, lengths=(None, None, None)):
+    return {s: _evals(values[:n] if n else values, seconds_per_eval) for s, n in enumerate(lengths)}
+
+
+def test_levels_and_times_are_taken_on_the_steps_every_seed_has():
+    # seeds stop after --hours at different sample counts: SAC's level is the mean of its curve's last 3
+    # points, on the steps all its seeds have, not of each seed's own (longer) tail
+    sac = [0.1, 0.2, 0.3, 0.3, 0.3, 0.9, 0.9]
+    runs = {"sac": _three(sac, 100, lengths=(7, 7, 5))}
+    out = ttr.compare(runs, COL)
+    assert out["candidates"]["sac"]["curve"]["samples"][-1] == 100_000
+    assert out["sac_level"]["level"] == pytest.approx(0.3) and out["sac_level"]["reached_by_sac"]
+    assert out["sac_level"]["train_s"] == 200.0  # 50k: the first of two in a row at 0.3
+
+
+def test_sac_that_never_holds_its_level_twice_is_timed_by_its_whole_training():
+    noisy = [0.12, 0.12, 0.28, 0.31, 0.36, 0.30]  # level (0.31 + 0.36 + 0.30) / 3: never twice in a row
+    runs = {"sac": _three(noisy, 480), "half": _three([0.12, 0.3, 0.36, 0.36, 0.4, 0.4], 240)}
+    out = ttr.compare(runs, COL)
+    assert not out["sac_level"]["reached_by_sac"] and out["sac_level"]["train_s"] == 5 * 480
+    c = out["candidates"]
+    assert c["sac"]["fraction_of_sac_time"] == 1.0  # by definition
+    assert c["half"]["fraction_of_sac_time"] == pytest.approx(2 * 240 / (5 * 480))
+
+
+def test_the_untrained_evaluation_reaches_nothing():
+    flat = [0.13, 0.12, 0.13, 0.12, 0.13, 0.12]  # SAC stuck at the untrained level
+    lucky = [0.15, 0.14, 0.10, 0.11, 0.10, 0.11]  # above it only at step 0 and 25k
+    out = ttr.compare({"sac": _three(flat, 100), "lucky": _three(lucky, 100)}, COL)
+    assert out["candidates"]["lucky"]["to_sac_level"]["mean_curve"] is None
+
+
+def test_per_sample_comparison_lines_up_nearby_steps_and_refuses_none():
+    sac = _three([0.0, 0.3, 0.35, 0.4, 0.4], 100)
+    shifted = {
+        s: [{**r, "step": str(int(r["step"]) + 8 * i)} for i, r in enumerate(ev)]
+        for s, ev in _three([0.0, 0.05, 0.05, 0.05, 0.05], 100).items()
+    }  # 16 samples per rollout: evaluated at 25,008, 50,016, ...
+    out = ttr.compare({"sac": sac, "poor": shifted}, COL)
+    assert out["candidates"]["poor"]["worse_per_sample_than_sac"] == [50_016, 75_024, 100_032]
+    short = _three([0.0, 0.05], 100)  # nothing from 50k on to compare
+    with pytest.raises(ValueError, match="no evaluation from 50,000 samples on lines up with SAC's"):
+        ttr.compare({"sac": sac, "short": short}, COL)
+
+
+def test_the_pick_follows_the_written_rule_and_needs_three_seeds():
+    sac = [0.1, 0.2, 0.3, 0.4, 0.4, 0.4]
+    runs = {
+        "sac": _three(sac, 100),
+        "quick-but-poor": _three([0.1, 0.4, 0.4, 0.1, 0.1, 0.1], 10),  # reaches it fast, then worse
+        "fast": _three([0.1, 0.3, 0.45, 0.45, 0.45, 0.45], 40),
+        "slower": _three([0.1, 0.3, 0.45, 0.45, 0.45, 0.45], 90),
+    }
+    out = ttr.compare(runs, COL)
+    assert out["candidates"]["quick-but-poor"]["worse_per_sample_than_sac"]
+    assert out["pick"]["candidate"] == "fast" and out["pick"]["meets_target"]
+    assert out["pick"]["fraction_of_sac_time"] == pytest.approx(2 * 40 / 300)
+    assert set(out["pick"]["eligible"]) == {"sac", "fast", "slower"}
+    two = {n: {s: ev for s, ev in seeds.items() if s < 2} for n, seeds in runs.items()}
+    assert ttr.compare(two, COL)["pick"]["candidate"] is None
+
+
+def test_evaluation_tables_with_missing_or_nan_values_are_refused():
+    rows = _evals([0.1, 0.2], 100)
+    assert ttr.checked(rows, COL, "evals.csv") == rows
+    for bad in ("nan", "", "x"):
+        broken = [rows[0], {**rows[1], COL: bad}]
+        with pytest.raises(ValueError, match=r"evals.csv line 3: no finite eval/success_any"):
+            ttr.checked(broken, COL, "evals.csv")
