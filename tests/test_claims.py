@@ -40,9 +40,14 @@ def test_the_verdict_rule():
     )
 
 
+def _config(env: str, seed: int, method: str) -> TrainConfig:
+    extra = {"sar": {"synergies": "s.npz"}, "curr": {"init_from": "play"}}.get(method, {})
+    return TrainConfig(env, 100, Method(method), seed=seed, **extra)
+
+
 def _run(tmp: Path, seed: int, method: str, success: list[bool]) -> RunRecord:
     episodes = tuple(EpisodeRecord(1.0, 50, s, s, 0.0, False) for s in success)
-    config = TrainConfig(R100, 100, Method(method), seed=seed, synergies="s.npz" if method == "sar" else None)
+    config = _config(R100, seed, method)
     result = EvalResult(R100, "success", 0, True, episodes)
     return RunRecord(tmp / f"seed{seed}" / method, config, "target", 0, [], {R100: result}, True)
 
@@ -113,3 +118,108 @@ def test_results_are_read_beside_a_live_run_that_rotates_its_checkpoints(tmp_pat
         if here == tmp_path / "locomotion-quick/seed0":
             shutil.rmtree(here / dirs[0])
     assert tmp_path / "locomotion-quick/seed0" in seen and not any("checkpoint" in p.name for p in seen)
+
+
+# ------------------------------------------------------- the rule made precise (2026-12-17, before 3 seeds)
+WALK = "myoLegWalk-v0"
+FLAT = next(c for c in CLAIMS if c.key == "legs-flat")
+
+
+def _walk_run(tmp: Path, seed: int, method: str, metres: list[float], unstable: bool = False) -> RunRecord:
+    episodes = tuple(EpisodeRecord(1.0, 100, False, False, m, unstable) for m in metres)
+    config = _config(WALK, seed, method)
+    result = EvalResult(WALK, "distance", 0, True, episodes)
+    return RunRecord(tmp / f"seed{seed}" / method, config, "target", 0, [], {WALK: result}, True)
+
+
+def _row(tmp: Path, claim, runs, recipe="reorient"):
+    return evaluate_claim(claim, Experiment(tmp / "quick", recipe, "quick", runs=runs))
+
+
+def test_a_seed_some_method_lacks_is_left_out_of_the_whole_row_and_named(tmp_path):
+    runs = [_run(tmp_path, s, m, [i < 30 for i in range(100)]) for s in range(3) for m in ("sar", "curr")]
+    runs.append(_run(tmp_path, 0, "e2e", [i < 10 for i in range(100)]))  # RL-E2E: seed 0 only, so far
+    row = _row(tmp_path, HEADLINE, runs)
+    assert row.seeds == [0] and row.sar.n == 1 and all(len(c.per_seed) == 1 for c in row.comparisons)
+    assert "(one seed)" in row.verdict and "RL-E2E has no seed 1, 2" in row.verdict
+
+
+def test_two_seeds_give_no_verdict_and_three_carry_the_exact_mann_whitney_p(tmp_path):
+    sar = {0: 80, 1: 85, 2: 90}
+    e2e = {0: 10, 1: 12, 2: 82}  # 8 of 9 pairs won by SAR-RL
+    runs = [_run(tmp_path, s, "sar", [i < sar[s] for i in range(100)]) for s in range(3)]
+    runs += [_run(tmp_path, s, "e2e", [i < e2e[s] for i in range(100)]) for s in range(3)]
+    row = _row(tmp_path, HEADLINE, runs)
+    (c,) = row.comparisons
+    assert c.direction.value == pytest.approx(8 / 9) and c.p_value == pytest.approx(2 / 20)  # of C(6, 3)
+    assert c.sign == 1 and "Mann-Whitney p 0.10" in row.cells()["baselines"]  # "better" on p = 0.1
+    two = [r for r in runs if r.seed < 2]
+    assert _row(tmp_path, HEADLINE, two).verdict.startswith("no verdict yet: 2 seeds")
+
+
+def test_one_seed_walking_far_does_not_reproduce_a_distance(tmp_path):
+    sar = {0: 11.8, 1: -1.0, 2: -0.9}  # the best seed reaches 11.7 m, the mean is 3.3 m
+    runs = [_walk_run(tmp_path, s, "sar", [sar[s]] * 5) for s in range(3)]
+    runs += [_walk_run(tmp_path, s, "e2e", [-1.2 - 0.01 * s] * 5) for s in range(3)]
+    row = _row(tmp_path, FLAT, runs, "locomotion")
+    assert row.sar.hi >= 11.7 and row.comparisons[0].sign == 1  # reaches it, and every pair is won
+    assert row.verdict.startswith("direction reproduced, size not")
+    walks = [_walk_run(tmp_path, s, "sar", [10.0 + s] * 5) for s in range(3)] + runs[3:]
+    assert _row(tmp_path, FLAT, walks, "locomotion").verdict.startswith("reproduced")
+
+
+def test_a_baseline_at_zero_meets_any_ratio(tmp_path):
+    zero_shot = next(c for c in CLAIMS if c.key == "zero-shot-id")
+    env = zero_shot.cells[0][1]
+
+    def run(seed, method, solved):
+        episodes = tuple(EpisodeRecord(1.0, 50, s, s, 0.0, False) for s in solved)
+        return RunRecord(tmp_path / f"seed{seed}" / method, _config(R100, seed, method), "target", 0, [],
+                         {env: EvalResult(env, "success", 0, True, episodes)}, True)  # fmt: skip
+
+    runs = [run(s, "sar", [i < 30 + s for i in range(100)]) for s in range(3)]
+    runs += [run(s, m, [False] * 100) for s in range(3) for m in ("e2e", "curr")]
+    assert _row(tmp_path, zero_shot, runs).verdict.startswith("reproduced")
+
+
+def test_an_unstable_episode_never_scores_above_walking_backwards():
+    back, broke = (
+        EpisodeRecord(1.0, 100, False, False, -1.5, False),
+        EpisodeRecord(1.0, 9, True, True, -1.5, True),
+    )
+    ahead = EpisodeRecord(1.0, 9, True, True, 2.0, True)
+    result = EvalResult(WALK, "distance", 0, True, (back, broke, ahead))
+    assert result.values("distance").tolist() == [-1.5, -1.5, 0.0]  # no credit for the 2 m before breaking
+    assert result.values("solved_final").tolist() == [0.0, 0.0, 0.0]
+
+
+def test_only_finished_runs_scored_at_their_end_count_and_duplicates_are_refused(tmp_path):
+    from dataclasses import replace
+
+    from sar.errors import SarError
+
+    runs = [_run(tmp_path, 0, m, [i < 30 for i in range(100)]) for m in ("sar", "e2e")]
+    assert _row(tmp_path, HEADLINE, runs) is not None
+    unfinished = [replace(runs[0], done=False), runs[1]]
+    assert _row(tmp_path, HEADLINE, unfinished) is None
+    result = runs[0].evals[R100]
+    stale = replace(runs[0], done_step=600, evals={R100: replace(result, scored={"step": 300})})
+    assert _row(tmp_path, HEADLINE, [stale, runs[1]]) is None  # scored an earlier policy of the folder
+    current = replace(stale, evals={R100: replace(result, scored={"step": 600})})
+    assert _row(tmp_path, HEADLINE, [current, runs[1]]) is not None
+    with pytest.raises(SarError, match="two SAR-RL runs of seed 0 in one experiment folder"):
+        _row(tmp_path, HEADLINE, [runs[0], replace(runs[0], path=tmp_path / "elsewhere"), runs[1]])
+    walk = [_walk_run(tmp_path, 0, "sar", [float("nan"), 1.0, 1.0]), _walk_run(tmp_path, 0, "e2e", [0.5] * 3)]
+    with pytest.raises(SarError, match="a non-finite distance; evaluate the run again"):
+        _row(tmp_path, FLAT, walk, "locomotion")
+
+
+def test_a_run_copied_into_another_seeds_folder_is_refused(tmp_path):
+    import shutil
+
+    from sar.errors import SarError
+
+    shutil.copytree(Path(__file__).parents[1] / "docs/results/locomotion-quick", tmp_path / "loc")
+    shutil.copytree(tmp_path / "loc/seed0/e2e", tmp_path / "loc/seed1/e2e")
+    with pytest.raises(SarError, match=r"config\.yaml says seed 0 but the run is under seed1/"):
+        find_experiments(tmp_path)

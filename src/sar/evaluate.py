@@ -5,8 +5,9 @@ at any step; the paper's text defines success by the final rotational error, so 
 locomotion by distance walked.
 
 Unstable-simulation episodes (MuJoCo reset the state mid-episode) are reported both ways: counted as
-failures that walked 0 m (``success_any``, ``success_final``, ``mean_distance``: the rule of the summary
-tables and the claims, so a policy that breaks the simulation is not rewarded for it), and left out
+failures with no credit for distance, 0 m or what they walked if that was backwards (``success_any``,
+``success_final``, ``mean_distance``: the rule of the summary tables and the claims, so a policy that breaks
+the simulation is not rewarded for it), and left out
 (``*_stable``: the rule of earlier versions, :attr:`EvalResult.stable`). ``distinct_episodes`` counts
 episodes that differ in what was measured: on an env whose resets are all the same (myoLegWalk-v0 starts
 from one pose) a deterministic policy repeats one episode, and N episodes measure it once.
@@ -63,12 +64,20 @@ class EvalResult:
         return [e for e in self.episodes if not e.unstable]
 
     def values(self, key: str, *, stable_only: bool = False) -> np.ndarray:
-        """One :class:`EpisodeRecord` field per episode, an unstable episode counting as a failure that
-        walked 0 m whatever it did before the instability (its return and length are what it gathered
-        until then); or the stable episodes' values only."""
+        """One :class:`EpisodeRecord` field per episode, an unstable episode counting as a failure: not
+        solved, and no credit for distance (0 m, or what it walked if that was backwards, so that breaking
+        the simulation never scores above walking backwards); its return and length are what it gathered
+        until then. Or the stable episodes' values only."""
         chosen = self.stable if stable_only else self.episodes
-        zeroed = key in ("solved_any", "solved_final", "distance")
-        return np.array([0.0 if zeroed and e.unstable else float(getattr(e, key)) for e in chosen])
+
+        def value(e: EpisodeRecord) -> float:
+            if e.unstable and key in ("solved_any", "solved_final"):
+                return 0.0
+            if e.unstable and key == "distance":
+                return min(0.0, float(e.distance))
+            return float(getattr(e, key))
+
+        return np.array([value(e) for e in chosen])
 
     def _mean(self, key: str, *, stable_only: bool = False) -> float:
         values = self.values(key, stable_only=stable_only)

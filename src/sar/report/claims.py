@@ -3,9 +3,10 @@
 The verdict follows the rule written at the top of docs/results.md, decided before the campaign's numbers:
 
 - *reproduced*: our intervals satisfy the claim as the paper states it (:class:`Claim`'s ``kind``: SAR-RL's
-  lower bound above a threshold and each baseline's upper bound below one; or SAR-RL's mean at least a
-  ratio times each baseline's; or SAR-RL's interval reaching the paper's SAR-RL value and each baseline's
-  reaching down to the paper's baseline value) and the direction holds;
+  lower bound above a threshold and each baseline's upper bound below one; or SAR-RL's mean above 0 and at
+  least a ratio times each baseline's (a baseline at 0 meets any ratio); or SAR-RL's interval reaching the
+  paper's SAR-RL value while lying wholly above the paper's baseline value, and each baseline's reaching
+  down to the paper's baseline value) and the direction holds;
 - *direction reproduced, size not*: the direction holds (below) but the stated size does not;
 - *not reproduced at this budget*: the direction's interval is undecided;
 - *contradicted*: the direction's interval says the baseline is better.
@@ -16,7 +17,14 @@ the two policies' means over the evaluation episodes, which are the same episode
 seed, with a paired bootstrap interval over episodes (above 0, containing 0, below 0). Means over seeds
 (the interquartile mean of 3 values is not worth its name) come with a percentile bootstrap interval over
 seeds; one seed's mean with a bootstrap interval over its episodes. Unstable-simulation episodes count as
-failures that walked 0 m (:mod:`sar.evaluate`).
+failures, with no credit for distance (:mod:`sar.evaluate`).
+
+Seeds: every method of a row is compared on the same seeds, those SAR-RL and each baseline present all have;
+a seed some method lacks is left out of the whole row and named in its verdict. The plan is for 3 seeds or
+1: with 2 there is no verdict yet. Beside P(SAR-RL better) stands the exact one-sided Mann-Whitney p of the
+per-seed means: with 3 seeds the bootstrap interval can lie above 0.5 on 8 of 9 pairs won (p = 0.10).
+Only finished runs count, with evaluations of the policy they finished with (``scored.step`` where it was
+recorded); two runs of one method and seed in one folder are refused.
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from sar.evaluate import EvalResult
+from sar.errors import SarError
 from sar.report.collect import Experiment, RunRecord
 from sar.report.stats import CONFIDENCE, REPS, Estimate, bootstrap_mean, probability_of_improvement
 
@@ -179,11 +187,26 @@ CLAIMS: tuple[Claim, ...] = (
 
 
 # ------------------------------------------------------------------------------------------ the numbers
-def _episode_values(result: EvalResult, metric: str) -> np.ndarray:
-    """Per-episode scores, an unstable episode counting as a failure that walked 0 m."""
+def _episode_values(run: RunRecord, env: str, metric: str) -> np.ndarray:
+    """Per-episode scores, an unstable episode counting as a failure (:meth:`EvalResult.values`); refused
+    when there are none or one is not a finite number."""
     key = {"success_final": "solved_final", "success_any": "solved_any", "distance_m": "distance",
            "return": "episode_return"}[metric]  # fmt: skip
-    return result.values(key)
+    values = run.evals[env].values(key)
+    problem = (
+        "no episodes" if not values.size else None if np.isfinite(values).all() else f"a non-finite {key}"
+    )
+    if problem:
+        raise SarError(f"{run.path / 'eval' / (env + '.json')}: {problem}; evaluate the run again (sar eval)")
+    return values
+
+
+def _current(run: RunRecord, env: str) -> bool:
+    """Whether ``run`` finished and its evaluation on ``env`` scored the policy it finished with."""
+    if not run.done or env not in run.evals:
+        return False
+    scored = run.evals[env].scored
+    return not scored or run.done_step is None or scored.get("step") == run.done_step
 
 
 def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[np.ndarray]]:
@@ -194,9 +217,9 @@ def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[n
         cells = []
         for role, env in claim.cells:
             run = _run_for(experiment.runs, seed, method, role, env)
-            if run is None or env not in run.evals:
+            if run is None or not _current(run, env):
                 break
-            cells.append(_episode_values(run.evals[env], claim.metric))
+            cells.append(_episode_values(run, env, claim.metric))
         else:
             found[seed] = cells
     return found
@@ -217,13 +240,17 @@ def _repeated_episodes(experiment: Experiment, claim: Claim, methods: Sequence[s
 
 
 def _run_for(runs: Sequence[RunRecord], seed: int, method: str, role: str, env: str) -> RunRecord | None:
-    for run in runs:
-        if run.seed != seed or run.method != method or run.variant or run.role != role:
-            continue
-        if role == "transfer" and run.config.env_id != env:
-            continue
-        return run
-    return None
+    found = [
+        run for run in runs
+        if run.seed == seed and run.method == method and not run.variant and run.role == role
+        and (role != "transfer" or run.config.env_id == env)
+    ]  # fmt: skip
+    if len(found) > 1:
+        raise SarError(
+            f"two {NAMES.get(method, method)} runs of seed {seed} in one experiment folder: "
+            f"{', '.join(str(r.path) for r in found)}; keep one (other budgets go in a folder of their own)"
+        )
+    return found[0] if found else None
 
 
 def _mean_over_cells(cells: list[np.ndarray]) -> float:
@@ -237,6 +264,13 @@ def _episode_bootstrap(cells: list[np.ndarray], reps: int = REPS, seed: int = 0)
     alpha = (1 - CONFIDENCE) / 2
     lo, hi = np.quantile(draws, [alpha, 1 - alpha])
     return Estimate(_mean_over_cells(cells), float(lo), float(hi), 1)
+
+
+def _mann_whitney(x: np.ndarray, y: np.ndarray) -> float:
+    """Exact one-sided Mann-Whitney p that ``x`` (SAR-RL's per-seed means) lies above ``y``."""
+    from scipy.stats import mannwhitneyu
+
+    return float(mannwhitneyu(x, y, alternative="greater", method="exact").pvalue)
 
 
 def _paired_difference(a: list[np.ndarray], b: list[np.ndarray]) -> Estimate:
@@ -253,6 +287,8 @@ class Comparison:
     direction: Estimate
     """P(SAR-RL run > baseline run) with 2+ seeds (neutral 0.5), else the paired mean difference (0)."""
     per_seed: dict[int, float]
+    p_value: float | None = None
+    """The exact one-sided Mann-Whitney p of SAR-RL's per-seed means above the baseline's (2+ seeds)."""
 
     @property
     def neutral(self) -> float:
@@ -287,7 +323,8 @@ class ClaimRow:
         against = "; ".join(
             f"{NAMES[c.baseline]} {_format(c.estimate, digits)}"
             f" ({'P(SAR-RL better)' if c.direction.n >= 2 else 'difference'} "
-            f"{_format(c.direction, 2 if c.direction.n >= 2 else digits)})"
+            f"{_format(c.direction, 2 if c.direction.n >= 2 else digits)}"
+            f"{'' if c.p_value is None else f', Mann-Whitney p {c.p_value:.2f}'})"
             for c in self.comparisons
         )
         return {
@@ -318,13 +355,19 @@ def _size_holds(claim: Claim, sar: Estimate, comparisons: list[Comparison]) -> b
     if claim.kind == "threshold":
         below = all(c.estimate.hi < claim.baselines_below for c in comparisons)
         return sar.lo > claim.sar_at_least and below
-    if claim.kind == "ratio":
-        return all(c.estimate.value > 0 and sar.value >= claim.ratio * c.estimate.value for c in comparisons)
-    return sar.hi >= claim.sar_value and all(c.estimate.lo <= claim.baseline_value for c in comparisons)
+    if claim.kind == "ratio":  # a baseline at 0 meets any ratio; SAR-RL at 0 none
+        return sar.value > 0 and all(
+            sar.value >= claim.ratio * max(c.estimate.value, 0.0) for c in comparisons
+        )
+    # the paper's SAR-RL value within reach, and every seed's share of the interval above the paper's baseline
+    reaches = sar.hi >= claim.sar_value and sar.lo > claim.baseline_value
+    return reaches and all(c.estimate.lo <= claim.baseline_value for c in comparisons)
 
 
 def verdict(claim: Claim, sar: Estimate, comparisons: list[Comparison]) -> str:
     """The verdict in words, by the rule in this module's docstring (docs/results.md)."""
+    if sar.n == 2:
+        return "no verdict yet: 2 seeds (the plan needs 3, or 1 marked as one)"
     signs = {c.sign for c in comparisons}
     if -1 in signs:
         words = "contradicted"
@@ -342,38 +385,65 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
     baseline on the claim's cells)."""
     if experiment.recipe != claim.recipe:
         return None
-    sar = _runs(experiment, claim, "sar")
-    if not sar:
+    found = {"sar": _runs(experiment, claim, "sar")}
+    if not found["sar"]:
         return None
-    comparisons = []
     for baseline in claim.baselines:
         base = _runs(experiment, claim, baseline)
-        seeds = sorted(set(sar) & set(base))
-        if not seeds:
-            continue
+        if set(base) & set(found["sar"]):
+            found[baseline] = base  # a baseline this folder has (realobjs runs have no RL+Curr)
+    if len(found) == 1:
+        return None
+    seeds = sorted(set.intersection(*(set(v) for v in found.values())))
+    if not seeds:
+        return None
+    sar = {s: found["sar"][s] for s in seeds}
+    comparisons = []
+    for baseline, runs in list(found.items())[1:]:
+        base = {s: runs[s] for s in seeds}
+        per_seed = {s: _mean_over_cells(base[s]) for s in seeds}
+        p_value = None
         if len(seeds) >= 2:
             x = np.array([[_mean_over_cells(sar[s])] for s in seeds])
-            y = np.array([[_mean_over_cells(base[s])] for s in seeds])
+            y = np.array([[per_seed[s]] for s in seeds])
             direction = probability_of_improvement(x, y)
+            p_value = _mann_whitney(x.ravel(), y.ravel())
         else:
             direction = _paired_difference(sar[seeds[0]], base[seeds[0]])
-        estimate = _estimate({s: base[s] for s in seeds})
-        per_seed = {s: _mean_over_cells(base[s]) for s in seeds}
-        comparisons.append(Comparison(baseline, estimate, direction, per_seed))
-    if not comparisons:
-        return None
+        comparisons.append(Comparison(baseline, _estimate(base), direction, per_seed, p_value))
     estimate = _estimate(sar)
     name = experiment.root.name  # a copied folder's name (docs/results/reorient-quick-realobjs), or:
     if name in (experiment.preset, experiment.recipe):
         name = f"{experiment.recipe} / {experiment.preset}"
-    samples = [r["samples_total"] for r in experiment.rows if r["method"] == "sar" and not r["variant"]]
+    feeding = {  # the envs the SAR-RL runs this row's numbers come from were trained on
+        run.config.env_id
+        for s in seeds
+        for role, env in claim.cells
+        if (run := _run_for(experiment.runs, s, "sar", role, env)) is not None
+    }
+    samples = sorted(
+        {
+            r["samples_total"]
+            for r in experiment.rows
+            if r["method"] == "sar" and not r["variant"] and r["seed"] in seeds and r["trained_on"] in feeding
+        }
+    )
     if samples:
-        name += f", {experiment.preset}: {max(samples):,} samples"
+        budget = f"{samples[0]:,}" if len(samples) == 1 else f"{samples[0]:,} to {samples[-1]:,} (mixed)"
+        name += f", {experiment.preset}: {budget} samples"
     per_seed = {s: _mean_over_cells(c) for s, c in sar.items()}
     judged = verdict(claim, estimate, comparisons)
+    left_out = {
+        NAMES[m]: sorted(set().union(*(set(v) for v in found.values())) - set(v))
+        for m, v in found.items()
+    }  # fmt: skip
+    if any(left_out.values()):
+        judged += "; left out of the row, as some method lacks them: " + ", ".join(
+            f"{name} has no seed {', '.join(map(str, gone))}" for name, gone in left_out.items() if gone
+        )
     if _repeated_episodes(experiment, claim, ["sar", *[c.baseline for c in comparisons]]):
         judged += "; each evaluation was one episode repeated (identical resets), so its interval is a point"
-    return ClaimRow(claim, name, sorted(sar), estimate, per_seed, comparisons, judged)
+    return ClaimRow(claim, name, seeds, estimate, per_seed, comparisons, judged)
 
 
 def claims_table(experiments: Sequence[Experiment]) -> list[ClaimRow]:
@@ -394,15 +464,22 @@ def untested(rows: Sequence[ClaimRow]) -> list[Claim]:
 
 
 RULE = (
-    "Verdict rule (decided before the campaign's numbers; docs/results.md): reproduced = the intervals meet "
-    "the claim as stated and SAR-RL is better; direction reproduced, size not = SAR-RL is better but the "
-    "stated size is not met; not reproduced at this budget = the comparison is undecided; contradicted = a "
-    "baseline is better. Better: with 2+ seeds, the 95% interval of P(a SAR-RL run beats a baseline run) "
-    "(rliable) lies above 0.5; with one seed, the 95% paired-bootstrap interval of the difference of means "
-    "over the same evaluation episodes lies above 0. Means over seeds with a 95% bootstrap interval over "
-    "seeds; one seed's mean with a 95% bootstrap interval over its episodes. A one-seed verdict (marked) "
-    "compares two policies, not two methods: two seeds of one method have differed by more than that. "
-    "Unstable episodes count as failures (0 m)."
+    "Verdict rule (decided before the campaign's numbers, made precise on 2026-12-17 before its 3-seed "
+    "numbers; docs/results.md): reproduced = the intervals meet the claim as stated and SAR-RL is better; "
+    "direction reproduced, size not = SAR-RL is better but the stated size is not met; not reproduced at "
+    "this budget = the comparison is undecided; contradicted = a baseline is better. Better: with 3+ seeds, "
+    "the 95% interval of P(a SAR-RL run beats a baseline run) (rliable) lies above 0.5; with one seed, the "
+    "95% paired-bootstrap interval of the difference of means over the same evaluation episodes lies above "
+    "0; with 2 seeds there is no verdict. Means over seeds with a 95% bootstrap interval over seeds; one "
+    "seed's mean with a 95% bootstrap interval over its episodes. A one-seed verdict (marked) compares two "
+    "policies, not two methods: two seeds of one method have differed by more than that. Every method of a "
+    "row is compared on the same seeds; a seed some method lacks is left out and named. With 3 seeds an "
+    "interval over seeds spans about their range, and P(SAR-RL better) lies above 0.5 already with 8 of 9 "
+    "pairs won, whose exact one-sided Mann-Whitney p is 0.10: that p, of the per-seed means, stands beside "
+    "it. Size: thresholds by the intervals' bounds; ratios by the means (a baseline at 0 meets any ratio); "
+    "distances by SAR-RL's interval reaching the paper's SAR-RL value while lying wholly above the paper's "
+    "baseline value, and each baseline's reaching down to its paper value. Unstable episodes count as "
+    "failures, with no credit for distance (0 m, or less if walked backwards)."
 )
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sar.errors import SarError
 from sar.evaluate import EvalResult
 from sar.experiments import RECIPES
 from sar.files import find_in_results, read_table, walk_results
@@ -45,6 +46,9 @@ class RunRecord:
     """SAR-RL: each synergy's share of mean |a_N| per evaluation during training (contributions.csv)."""
     metrics: list[dict[str, str]] = field(default_factory=list)
     """Rows of metrics.csv (training episodes)."""
+    done_step: int | None = None
+    """The step of done.json (None when not done or not recorded): an evaluation that scored another step
+    is of an earlier policy of this folder."""
 
     @property
     def variant(self) -> str:
@@ -136,10 +140,17 @@ def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
         for d in sorted((path / "eval").glob("phi-*"))
         if d.is_dir()
     }
+    folder_seed = int(SEED_DIR.match(seed_dir.name).group(1))
+    if config.seed != folder_seed:
+        raise SarError(
+            f"{path}: config.yaml says seed {config.seed} but the run is under {seed_dir.name}/ (copied into "
+            "another seed's folder?); move it back, or rerun it there"
+        )
     done = (path / "done.json").is_file()
+    done_step = json.loads((path / "done.json").read_text()).get("num_timesteps") if done else None
     curve, shares = read_table(path / "evals.csv"), read_table(path / CONTRIBUTIONS)
     metrics = read_table(path / "metrics.csv")
-    return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares, metrics)
+    return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares, metrics, done_step)
 
 
 def _rows(run: RunRecord, seed_dir: Path) -> list[dict[str, Any]]:

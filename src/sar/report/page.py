@@ -79,7 +79,7 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
         "samples and hours are counted from the start of play (SAR-RL's hours include the synergy fit); "
         "recording episodes are the play-policy episodes rolled out to record the activations SAR-RL's "
         "basis was fitted on (the paper does not count them); an episode that made the simulation unstable "
-        "counts as a failure that walked 0 m."
+        "counts as a failure with no credit for distance (0 m, or less if it walked backwards)."
     )
     return table, note
 

@@ -36,10 +36,10 @@ COLUMNS = (
     "success_final_stable",
     "distance_m_stable",
 )
-"""``success_*`` and ``distance_m`` count an unstable-simulation episode as a failure that walked 0 m;
-``*_stable`` leave such episodes out (:mod:`sar.evaluate`). ``recording_episodes``: the play-policy
-episodes rolled out to record the activations SAR-RL's basis was fitted on (env interactions the paper
-does not count in its budgets; 0 for the other methods)."""
+"""``success_*`` and ``distance_m`` count an unstable-simulation episode as a failure with no credit for
+distance (0 m, or less if it walked backwards); ``*_stable`` leave such episodes out (:mod:`sar.evaluate`).
+``recording_episodes``: the play-policy episodes rolled out to record the activations SAR-RL's basis was
+fitted on (env interactions the paper does not count in its budgets; 0 for the other methods)."""
 
 
 def _wall_clock_s(run_dir: Path) -> float | None:
