@@ -4,7 +4,8 @@ Evaluates one run's deterministic policy on ``--episodes`` episodes of one env, 
 with ``--workers`` processes (one core each), and checks that the per-episode records are equal. Prints
 JSON: seconds of each, their ratio, the mean episode length (a trained Reorient100 policy's episodes last
 42-48 steps; a barely trained one drops the object after ~20, which makes evaluation look cheaper), and
-whether the records match. Give it a trained run:
+whether the records match. Give it a trained run (``--checkpoint``: its latest checkpoint, e.g. of a
+copy of a run still training):
 
     python benchmarks/eval_workers.py RUN --env myoHandReorient100-v0 --episodes 1000 --workers 2
 """
@@ -22,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("run", type=Path, help="a finished run directory (with final/)")
+    parser.add_argument("--checkpoint", action="store_true", help="evaluate its latest checkpoint instead")
     parser.add_argument("--env", default="myoHandReorient100-v0")
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=2)
@@ -38,7 +40,13 @@ def main() -> None:
     for name, workers in (("workers", args.workers), ("serial", 1)):
         start = time.perf_counter()
         results[name] = evaluate_run(
-            run, args.env, args.episodes, args.seed, workers=workers, output=Path(f"/tmp/eval_{name}.json")
+            run,
+            args.env,
+            args.episodes,
+            args.seed,
+            workers=workers,
+            output=Path(f"/tmp/eval_{name}.json"),
+            which="checkpoint" if args.checkpoint else "final",
         )
         timings[name] = time.perf_counter() - start
     from throughput import emit, machine  # imports torch
@@ -48,6 +56,8 @@ def main() -> None:
         {
             "benchmark": "eval_workers",
             "run": str(args.run),
+            "policy": "checkpoint" if args.checkpoint else "final",
+            "step": run.fingerprint("checkpoint" if args.checkpoint else "final").get("step"),
             "env": args.env,
             "episodes": args.episodes,
             "workers": args.workers,

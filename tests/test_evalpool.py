@@ -9,7 +9,8 @@ from conftest import mixed_sources
 from sar.agents import AgentConfig
 from sar.runconfig import Method, TrainConfig
 
-TINY = AgentConfig(learning_starts=100, net_arch=(32, 32), batch_size=64, buffer_size=5000)
+# the paper's widths: at these sizes a forward's sums differ with torch's thread count
+PAPER_WIDTHS = AgentConfig(learning_starts=100, net_arch=(400, 300), batch_size=64, buffer_size=5000)
 
 
 @pytest.mark.myosuite
@@ -23,11 +24,19 @@ def test_two_workers_give_the_records_of_one_process_in_index_order(tmp_path):
     data = np.clip(mixed_sources(k=6, muscles=39, frames=2000)[0] * 0.1 + 0.3, 0, 1)
     basis = SynergyBasis.fit(data, 5).save(tmp_path / "synergies.npz")
     config = TrainConfig(
-        "myoHandReorient8-v0", 300, Method.SAR, agent=TINY, synergies=str(basis), checkpoint_every=300
+        "myoHandReorient8-v0", 300, Method.SAR, agent=PAPER_WIDTHS, synergies=str(basis), checkpoint_every=300
     )
     run = Run.open(train(config, tmp_path / "run"))
     env = "myoHandReorient100-v0"
-    serial = evaluate_run(run, env, episodes=60, seed=7, output=tmp_path / "serial.json")
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)  # as on a 2-core machine; each worker runs one thread
+    try:
+        serial = evaluate_run(run, env, episodes=60, seed=7, output=tmp_path / "serial.json")
+    finally:
+        torch.set_num_threads(threads)
+    assert torch.get_num_threads() == threads
     split = evaluate_run(run, env, episodes=60, seed=7, output=tmp_path / "split.json", workers=2)
     assert split.episodes == serial.episodes  # 3 blocks of 25, 25 and 10 episodes, back in order
     assert split.scored == serial.scored and split.summary() == serial.summary()

@@ -58,3 +58,26 @@ def test_the_diagonal_walk_is_myosuites_walk_but_for_its_target_velocity():
     assert get_task("walk-diagonal").env_id == DIAGONAL_ENV_ID
     diagonal.close()
     walk.close()
+
+
+def test_an_episode_that_breaks_the_simulation_keeps_what_it_walked_and_gets_no_credit_above_zero():
+    import numpy as np
+
+    from sar.envs import make_env
+    from sar.evaluate import evaluate
+
+    env = make_env("myoLegWalk-v0")
+    steps = {"n": 0}
+
+    def act(_obs):  # no activation: the body sags backwards; then a velocity MuJoCo flags as bad
+        steps["n"] += 1
+        if steps["n"] == 21:
+            env.unwrapped.data.qvel[:] = 1e11
+        return np.zeros(env.action_space.shape[0])
+
+    result = evaluate(act, env, 1, 0)
+    (record,) = result.episodes
+    assert record.unstable and record.length == 20
+    assert record.distance < 0  # what it had walked by its last stable step, not 0
+    assert result.values("distance")[0] == record.distance  # backwards: breaking it scores no better
+    env.close()

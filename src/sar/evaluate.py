@@ -16,7 +16,9 @@ from one pose) a deterministic policy repeats one episode, and N episodes measur
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -42,6 +44,8 @@ class EpisodeRecord:
     solved_any: bool
     solved_final: bool
     distance: float
+    """Metres walked along the target direction (0 off the legs); of an unstable episode, up to its last
+    stable step, which the scores credit only when below 0 (:meth:`EvalResult.values`)."""
     unstable: bool
 
 
@@ -221,6 +225,24 @@ def _com_xy(env: gym.Env) -> np.ndarray:
     return np.array(env.unwrapped.data.subtree_com[0][:2], dtype=np.float64)
 
 
+@contextmanager
+def _one_torch_thread() -> Iterator[None]:
+    """Torch on one thread while evaluating: a batch-of-one forward gains nothing from more, and its
+    floating-point sums differ with the thread count, so a serial evaluation on a machine with N cores would
+    not give the records of evaluation workers (one thread each, :mod:`sar.evalpool`) or of another
+    machine."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def evaluate(
     policy: PolicyLike,
     env: gym.Env | str,
@@ -246,7 +268,7 @@ def evaluate(
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise SarError(f"episodes must be a positive integer; got {episodes!r}")
-    with opened(env) as env:
+    with opened(env) as env, _one_torch_thread():
         name = env_id(env)
         task = task_for_env(name)
         act = resolve_policy(policy, env, seed=seed, deterministic=deterministic)
@@ -254,26 +276,29 @@ def evaluate(
         records = []
         chosen = range(episodes) if indices is None else indices
         for episode in tqdm(chosen, desc=f"eval {name}", unit="ep", disable=not progress, leave=False):
-            seen = {"solved_any": False, "start": None}
+            seen: dict[str, Any] = {"solved_any": False, "start": None, "distance": 0.0}
 
             def on_reset(seen: dict = seen) -> None:
                 seen["start"] = _com_xy(env) if walking else None
 
             def on_step(_action: np.ndarray, info: dict, seen: dict = seen) -> bool:
                 seen["solved_any"] = seen["solved_any"] or _solved(info)
+                if walking:  # after each stable step: what an episode that breaks later had walked
+                    seen["distance"] = walked_distance(env, seen["start"])
                 return True
 
             outcome = run_episode(
                 env, act, seed=episode_seed(seed, episode), on_step=on_step, on_reset=on_reset
             )
-            walked = walking and not outcome.unstable
+            if walking and not outcome.unstable:
+                seen["distance"] = walked_distance(env, seen["start"])
             records.append(
                 EpisodeRecord(
                     episode_return=outcome.episode_return,
                     length=outcome.length,
                     solved_any=bool(seen["solved_any"]),
                     solved_final=_solved(outcome.last_info),
-                    distance=walked_distance(env, seen["start"]) if walked else 0.0,
+                    distance=seen["distance"],  # of an unstable one: up to its last stable step
                     unstable=outcome.unstable,
                 )
             )
