@@ -29,10 +29,11 @@ What the JSON (last line printed; also ``OUT/time_to_result.json``) holds, per c
   evaluations in a row (the time of the first of the two; the untrained step 0 never counts), and each
   seed's own; ``fraction_of_sac_time``: that wall-clock over SAC's time to its own level, which is the same
   measure on SAC's curve, or, where SAC's curve never holds its level twice in a row (noise around its
-  plateau), its whole training (the curve's last point); SAC's own fraction is 1 either way, and
+  plateau), the curve's last point (the mean over seeds of the training time at the last step all its
+  seeds have); SAC's own fraction is 1 either way, and
   ``sac_level.reached_by_sac`` says which;
-- ``at_equal_wall_clock``: the level (mean and band) at the earliest time by which every run of every
-  candidate has had its last evaluation;
+- ``at_equal_wall_clock``: the level (mean and band) at the earliest of all runs' last-evaluation times
+  (where the shortest run ends: every run has been evaluated up to then);
 - ``worse_per_sample_than_sac``: evaluation steps from 50k samples on (50k included) where its band lies
   wholly below SAC's at the same step (SAC's nearest evaluation within half an evaluation interval);
 - ``pick``: the rule of docs/performance.md applied: among candidates with ``worse_per_sample_than_sac``
@@ -148,12 +149,12 @@ def level(evals: list[dict[str, str]], column: str, last: int = LEVEL_LAST) -> f
     return sum(values) / len(values)
 
 
-def first_holding(ys: list[float], target: float) -> int | None:
+def first_holding(ys: list[float], target: float, steps: list[float]) -> int | None:
     """Index of the first of two evaluations in a row at or above ``target`` (to float rounding: a level
-    is a mean of the very values it is compared with), from index 1 on: the untrained policy's evaluation
-    at step 0 reaches nothing."""
+    is a mean of the very values it is compared with); the untrained policy's evaluation at step 0 reaches
+    nothing."""
     for i, (a, b) in enumerate(pairwise(ys)):
-        if i >= 1 and min(a, b) >= target - 1e-9:
+        if steps[i] > 0 and min(a, b) >= target - 1e-9:
             return i
     return None
 
@@ -238,10 +239,10 @@ def time_to(
 ) -> dict[str, Any]:
     """Samples and wall-clock until the seed-mean curve holds ``target`` (two in a row), and per seed."""
     c = summary["curve"]
-    i = first_holding(c["mean"], target)
+    i = first_holding(c["mean"], target, c["samples"])
     per_seed = {}
     for s, ev in seeds.items():
-        j = first_holding([float(r[column]) for r in ev], target)
+        j = first_holding([float(r[column]) for r in ev], target, [float(r["step"]) for r in ev])
         per_seed[str(s)] = None if j is None else {"samples": int(ev[j]["step"]),
                                                    "train_s": float(ev[j]["time/train_s"])}  # fmt: skip
     mean = None if i is None else {"samples": int(c["samples"][i]), "train_s": c["train_s"][i]}
@@ -257,7 +258,7 @@ def worse_per_sample(mine: dict[str, Any], sac: dict[str, Any], after: int = AFT
 
     a, b = mine["curve"], sac["curve"]
     theirs = np.array(b["samples"], dtype=float)
-    tol = float(np.min(np.diff(theirs))) / 2 if theirs.size > 1 else 0.0
+    tol = float(np.median(np.diff(theirs))) / 2 if theirs.size > 1 else 0.0  # one close pair changes nothing
     worse, compared = [], 0
     for s, hi in zip(a["samples"], a["hi"], strict=True):
         if s < after:
@@ -313,7 +314,7 @@ def compare(
         result["sac_level"] = {
             "level": sac_level, "train_s": sac_s, "reached_by_sac": sac_time is not None,
             "how": "mean of SAC's curve's last 3 points; its time: the first of two in a row at the level, "
-                   "else its whole training (the curve's last point)",
+                   "else the curve's last point",
         }  # fmt: skip
         for name, s in summary.items():
             s["to_sac_level"] = time_to(s, runs[name], column, sac_level)
@@ -327,7 +328,7 @@ def compare(
     if reference:
         ref_level = level(reference, column)
         values = [float(r[column]) for r in reference]
-        j = first_holding(values, ref_level)
+        j = first_holding(values, ref_level, [float(r["step"]) for r in reference])
         ref_s = float(reference[j]["time/train_s"]) if j is not None else float(reference[-1]["time/train_s"])
         result["reference_level"] = {
             "level": ref_level, "train_s": ref_s, "source": reference_source,

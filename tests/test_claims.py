@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sar.evaluate import EpisodeRecord, EvalResult
@@ -116,8 +117,10 @@ def test_results_are_read_beside_a_live_run_that_rotates_its_checkpoints(tmp_pat
     for here, dirs, _ in walk_results(tmp_path):
         seen.append(here)
         if here == tmp_path / "locomotion-quick/seed0":
-            shutil.rmtree(here / dirs[0])
-    assert tmp_path / "locomotion-quick/seed0" in seen and not any("checkpoint" in p.name for p in seen)
+            assert dirs[:2] == ["curr", "e2e"]
+            shutil.rmtree(here / "curr")  # listed, then gone before the walk enters it
+    assert e2e in seen and tmp_path / "locomotion-quick/seed0/curr" not in seen
+    assert not any("checkpoint" in p.name for p in seen)  # e2e's three were not entered
 
 
 # ------------------------------------------------------- the rule made precise (2026-12-17, before 3 seeds)
@@ -141,7 +144,27 @@ def test_a_seed_some_method_lacks_is_left_out_of_the_whole_row_and_named(tmp_pat
     runs.append(_run(tmp_path, 0, "e2e", [i < 10 for i in range(100)]))  # RL-E2E: seed 0 only, so far
     row = _row(tmp_path, HEADLINE, runs)
     assert row.seeds == [0] and row.sar.n == 1 and all(len(c.per_seed) == 1 for c in row.comparisons)
-    assert "(one seed)" in row.verdict and "RL-E2E has no seed 1, 2" in row.verdict
+    assert "(one seed)" in row.verdict and "RL-E2E has no finished, evaluated seed 1, 2" in row.verdict
+
+
+def test_a_baseline_still_training_holds_the_row_back(tmp_path):
+    from dataclasses import replace
+
+    runs = [_run(tmp_path, s, m, [i < 30 for i in range(100)]) for s in range(3) for m in ("sar", "e2e")]
+    training = [replace(_run(tmp_path, s, "curr", [i < 5 for i in range(100)]), done=False) for s in range(3)]
+    assert _row(tmp_path, HEADLINE, runs + training) is None  # not judged on RL-E2E alone
+    row = _row(tmp_path, HEADLINE, runs + training[:1] + [replace(t, done=True) for t in training[1:]])
+    assert row.seeds == [1, 2] and "RL+Curr has no finished, evaluated seed 0" in row.verdict
+
+
+def test_the_exact_mann_whitney_p_counts_ties_as_halves():
+    from sar.report.claims import _mann_whitney
+
+    assert _mann_whitney(np.array([0.9, 0.8, 0.85]), np.array([0.1, 0.2, 0.15])) == pytest.approx(1 / 20)
+    assert _mann_whitney(np.zeros(3), np.zeros(3)) == 1.0  # all tied: no evidence at all
+    # U = 8 of 9 (a tie with the baseline's 0.5 counts 1/2), reached by the 3 splits that put 0.9 and two of
+    # the three 0.5s on SAR-RL's side: p = 3 / C(6, 3)
+    assert _mann_whitney(np.array([0.5, 0.5, 0.9]), np.array([0.5, 0.1, 0.1])) == pytest.approx(3 / 20)
 
 
 def test_two_seeds_give_no_verdict_and_three_carry_the_exact_mann_whitney_p(tmp_path):
@@ -202,10 +225,13 @@ def test_only_finished_runs_scored_at_their_end_count_and_duplicates_are_refused
     assert _row(tmp_path, HEADLINE, runs) is not None
     unfinished = [replace(runs[0], done=False), runs[1]]
     assert _row(tmp_path, HEADLINE, unfinished) is None
+    # an exported run (done.json, no weights): its evaluation must have scored the step it finished at
+    runs[0].path.mkdir(parents=True)
+    (runs[0].path / "done.json").write_text('{"num_timesteps": 600}')
     result = runs[0].evals[R100]
-    stale = replace(runs[0], done_step=600, evals={R100: replace(result, scored={"step": 300})})
+    stale = replace(runs[0], evals={R100: replace(result, scored={"step": 300, "basis_sha256": None})})
     assert _row(tmp_path, HEADLINE, [stale, runs[1]]) is None  # scored an earlier policy of the folder
-    current = replace(stale, evals={R100: replace(result, scored={"step": 600})})
+    current = replace(runs[0], evals={R100: replace(result, scored={"step": 600, "basis_sha256": None})})
     assert _row(tmp_path, HEADLINE, [current, runs[1]]) is not None
     with pytest.raises(SarError, match="two SAR-RL runs of seed 0 in one experiment folder"):
         _row(tmp_path, HEADLINE, [runs[0], replace(runs[0], path=tmp_path / "elsewhere"), runs[1]])

@@ -34,9 +34,9 @@ def test_two_workers_give_the_records_of_one_process_in_index_order(tmp_path):
     torch.set_num_threads(2)  # as on a 2-core machine; each worker runs one thread
     try:
         serial = evaluate_run(run, env, episodes=60, seed=7, output=tmp_path / "serial.json")
+        assert torch.get_num_threads() == 2  # one thread while evaluating, the caller's after
     finally:
         torch.set_num_threads(threads)
-    assert torch.get_num_threads() == threads
     split = evaluate_run(run, env, episodes=60, seed=7, output=tmp_path / "split.json", workers=2)
     assert split.episodes == serial.episodes  # 3 blocks of 25, 25 and 10 episodes, back in order
     assert split.scored == serial.scored and split.summary() == serial.summary()

@@ -60,24 +60,33 @@ def test_the_diagonal_walk_is_myosuites_walk_but_for_its_target_velocity():
     walk.close()
 
 
+@pytest.mark.myosuite
 def test_an_episode_that_breaks_the_simulation_keeps_what_it_walked_and_gets_no_credit_above_zero():
     import numpy as np
 
     from sar.envs import make_env
-    from sar.evaluate import evaluate
+    from sar.evaluate import _com_xy, episode_seed, evaluate, walked_distance
 
     env = make_env("myoLegWalk-v0")
+    zeros = np.zeros(env.action_space.shape[0])
     steps = {"n": 0}
 
-    def act(_obs):  # no activation: the body sags backwards; then a velocity MuJoCo flags as bad
-        steps["n"] += 1
-        if steps["n"] == 21:
+    def act(_obs):  # no activation: the body sags backwards (and falls at step 21); before that, an
+        steps["n"] += 1  # unphysical jump MuJoCo does not flag, then a blow-up it does
+        if steps["n"] == 11:
+            env.unwrapped.data.qpos[1] -= 1e5
+        if steps["n"] == 13:
             env.unwrapped.data.qvel[:] = 1e11
-        return np.zeros(env.action_space.shape[0])
+        return zeros
 
     result = evaluate(act, env, 1, 0)
     (record,) = result.episodes
-    assert record.unstable and record.length == 20
-    assert record.distance < 0  # what it had walked by its last stable step, not 0
-    assert result.values("distance")[0] == record.distance  # backwards: breaking it scores no better
+    assert record.unstable and record.length == 12
+    env.reset(seed=episode_seed(0, 0))  # the same episode's first 10 steps, undisturbed
+    start = _com_xy(env)
+    for _ in range(10):
+        env.step(zeros)
+    walked = walked_distance(env, start)
+    assert walked < 0 and record.distance == walked  # what it walked before the jump, not 0, not -1e5
+    assert result.values("distance")[0] == walked  # backwards: breaking the simulation scores no better
     env.close()

@@ -103,6 +103,11 @@ def test_per_sample_comparison_lines_up_nearby_steps_and_refuses_none():
     }  # 16 samples per rollout: evaluated at 25,008, 50,016, ...
     out = ttr.compare({"sac": sac, "poor": shifted}, COL)
     assert out["candidates"]["poor"]["worse_per_sample_than_sac"] == [50_016, 75_024, 100_032]
+    # SAC with an extra evaluation at its end (100,004: --samples not a multiple of --eval-every): one close
+    # pair of steps does not shrink the tolerance for all the others
+    extra = {s: [*ev, {**ev[-1], "step": "100004", "time/train_s": "401"}] for s, ev in sac.items()}
+    out = ttr.compare({"sac": extra, "poor": shifted}, COL)
+    assert out["candidates"]["poor"]["worse_per_sample_than_sac"] == [50_016, 75_024, 100_032]
     short = _three([0.0, 0.05], 100)  # nothing from 50k on to compare
     with pytest.raises(ValueError, match="no evaluation from 50,000 samples on lines up with SAC's"):
         ttr.compare({"sac": sac, "short": short}, COL)

@@ -77,8 +77,8 @@ class EvalResult:
         def value(e: EpisodeRecord) -> float:
             if e.unstable and key in ("solved_any", "solved_final"):
                 return 0.0
-            if e.unstable and key == "distance":
-                return min(0.0, float(e.distance))
+            if e.unstable and key == "distance":  # a NaN stays NaN, for the claims to refuse
+                return min(0.0, float(e.distance)) if np.isfinite(e.distance) else float(e.distance)
             return float(getattr(e, key))
 
         return np.array([value(e) for e in chosen])
@@ -220,6 +220,11 @@ def walked_distance(env: gym.Env, start: np.ndarray) -> float:
     return float((_com_xy(env) - start) @ _walk_direction(env))
 
 
+MAX_STEP_M = 0.5
+"""The most the centre of mass can move in one control step and still be a body walking (myoLegWalk's step
+is 10 ms: 50 m/s); an unstable episode's distance is what it had walked before its first larger move."""
+
+
 def _com_xy(env: gym.Env) -> np.ndarray:
     """Whole-body centre of mass in the ground plane (MuJoCo's ``subtree_com`` of the world body)."""
     return np.array(env.unwrapped.data.subtree_com[0][:2], dtype=np.float64)
@@ -276,15 +281,21 @@ def evaluate(
         records = []
         chosen = range(episodes) if indices is None else indices
         for episode in tqdm(chosen, desc=f"eval {name}", unit="ep", disable=not progress, leave=False):
-            seen: dict[str, Any] = {"solved_any": False, "start": None, "distance": 0.0}
+            seen: dict[str, Any] = {"solved_any": False, "start": None, "distance": 0.0, "physical": True}
 
             def on_reset(seen: dict = seen) -> None:
-                seen["start"] = _com_xy(env) if walking else None
+                seen["start"] = seen["last"] = _com_xy(env) if walking else None
 
             def on_step(_action: np.ndarray, info: dict, seen: dict = seen) -> bool:
                 seen["solved_any"] = seen["solved_any"] or _solved(info)
-                if walking:  # after each stable step: what an episode that breaks later had walked
-                    seen["distance"] = walked_distance(env, seen["start"])
+                if walking and seen["physical"]:  # what an episode that breaks later had walked
+                    now = _com_xy(env)
+                    # MuJoCo flags only values past 1e10: the steps before a blow-up can already be off
+                    seen["physical"] = (
+                        bool(np.isfinite(now).all()) and np.hypot(*(now - seen["last"])) <= MAX_STEP_M
+                    )
+                    if seen["physical"]:
+                        seen["distance"], seen["last"] = walked_distance(env, seen["start"]), now
                 return True
 
             outcome = run_episode(

@@ -23,14 +23,19 @@ Seeds: every method of a row is compared on the same seeds, those SAR-RL and eac
 a seed some method lacks is left out of the whole row and named in its verdict. The plan is for 3 seeds or
 1: with 2 there is no verdict yet. Beside P(SAR-RL better) stands the exact one-sided Mann-Whitney p of the
 per-seed means: with 3 seeds the bootstrap interval can lie above 0.5 on 8 of 9 pairs won (p = 0.10).
-Only finished runs count, with evaluations of the policy they finished with (``scored.step`` where it was
-recorded); two runs of one method and seed in one folder are refused.
+Only finished runs count, with evaluations of the policy they finished with (:func:`_current`); a row waits
+until every method the folder has runs of has finished a common seed; two runs of one method and seed in
+one folder are refused.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -202,11 +207,31 @@ def _episode_values(run: RunRecord, env: str, metric: str) -> np.ndarray:
 
 
 def _current(run: RunRecord, env: str) -> bool:
-    """Whether ``run`` finished and its evaluation on ``env`` scored the policy it finished with."""
+    """Whether ``run`` finished and its evaluation on ``env`` scored the policy it finished with
+    (:func:`sar.rundir.scored_matches`: the step and the hashes of the weights and basis; for an exported
+    run, which has no weights, the step and basis). An evaluation written before the ``scored`` record
+    existed (the results committed before the evidence campaign) has nothing to check and counts."""
     if not run.done or env not in run.evals:
         return False
     scored = run.evals[env].scored
-    return not scored or run.done_step is None or scored.get("step") == run.done_step
+    return not scored or _scored_now(run.path, json.dumps(scored, sort_keys=True))
+
+
+@functools.lru_cache(maxsize=4096)
+def _scored_now(run_dir: Path, scored: str) -> bool:
+    """Cached: each claim asks again about the same runs, and a live run's check hashes its weights."""
+    from sar.rundir import scored_matches
+
+    return scored_matches(json.loads(scored), run_dir)
+
+
+def _has_runs(experiment: Experiment, claim: Claim, method: str) -> bool:
+    """Whether the folder holds any run of ``method`` for the claim's cells, finished or not, of any seed."""
+    return any(
+        run.method == method and not run.variant and run.role == role
+        and (role != "transfer" or run.config.env_id == env)
+        for run in experiment.runs for role, env in claim.cells
+    )  # fmt: skip
 
 
 def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[np.ndarray]]:
@@ -225,15 +250,17 @@ def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[n
     return found
 
 
-def _repeated_episodes(experiment: Experiment, claim: Claim, methods: Sequence[str]) -> bool:
-    """Whether some policy's evaluation on the claim's cells was one episode repeated (a deterministic
-    policy on an env whose resets are all alike, e.g. myoLegWalk-v0): its interval over episodes is then
-    a point and says nothing about the spread."""
-    for seed in experiment.seeds:
+def _repeated_episodes(
+    experiment: Experiment, claim: Claim, methods: Sequence[str], seeds: Sequence[int]
+) -> bool:
+    """Whether some policy's evaluation on the claim's cells, of the row's ``seeds``, was one episode
+    repeated (a deterministic policy on an env whose resets are all alike, e.g. myoLegWalk-v0): its
+    interval over episodes is then a point and says nothing about the spread."""
+    for seed in seeds:
         for method in methods:
             for role, env in claim.cells:
                 run = _run_for(experiment.runs, seed, method, role, env)
-                result = run.evals.get(env) if run is not None else None
+                result = run.evals.get(env) if run is not None and _current(run, env) else None
                 if result is not None and len(result.episodes) > 1 and result.distinct_episodes == 1:
                     return True
     return False
@@ -266,11 +293,21 @@ def _episode_bootstrap(cells: list[np.ndarray], reps: int = REPS, seed: int = 0)
     return Estimate(_mean_over_cells(cells), float(lo), float(hi), 1)
 
 
-def _mann_whitney(x: np.ndarray, y: np.ndarray) -> float:
-    """Exact one-sided Mann-Whitney p that ``x`` (SAR-RL's per-seed means) lies above ``y``."""
-    from scipy.stats import mannwhitneyu
+def _u(x: np.ndarray, y: np.ndarray) -> float:
+    return float((x[:, None] > y[None, :]).sum() + 0.5 * (x[:, None] == y[None, :]).sum())
 
-    return float(mannwhitneyu(x, y, alternative="greater", method="exact").pvalue)
+
+def _mann_whitney(x: np.ndarray, y: np.ndarray) -> float:
+    """Exact one-sided Mann-Whitney p that ``x`` (SAR-RL's per-seed means) lies above ``y``: the share of
+    all splits of the pooled values into groups of these sizes whose U (ties counting 1/2) is at least the
+    observed one. By hand, because scipy's exact method ignores ties (three seeds at 0 against three at 0
+    give p = 0.65 there, 1 here), and a few seeds make every split cheap to list."""
+    pooled, k = np.concatenate([x, y]), len(x)
+    observed = _u(x, y)
+    splits = [np.array(c) for c in itertools.combinations(range(len(pooled)), k)]
+    rest = [np.setdiff1d(np.arange(len(pooled)), c) for c in splits]
+    at_least = sum(_u(pooled[c], pooled[r]) >= observed - 1e-9 for c, r in zip(splits, rest, strict=True))
+    return at_least / len(splits)
 
 
 def _paired_difference(a: list[np.ndarray], b: list[np.ndarray]) -> Estimate:
@@ -389,11 +426,12 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
     if not found["sar"]:
         return None
     for baseline in claim.baselines:
-        base = _runs(experiment, claim, baseline)
-        if set(base) & set(found["sar"]):
-            found[baseline] = base  # a baseline this folder has (realobjs runs have no RL+Curr)
+        if _has_runs(experiment, claim, baseline):  # realobjs folders have no RL+Curr: not a missing one
+            found[baseline] = _runs(experiment, claim, baseline)  # finished, current seeds: maybe none yet
     if len(found) == 1:
         return None
+    # no row until every method the folder has finished a common seed (RL+Curr still training: no verdict
+    # on "both baselines below 20%" from RL-E2E alone)
     seeds = sorted(set.intersection(*(set(v) for v in found.values())))
     if not seeds:
         return None
@@ -439,9 +477,11 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
     }  # fmt: skip
     if any(left_out.values()):
         judged += "; left out of the row, as some method lacks them: " + ", ".join(
-            f"{name} has no seed {', '.join(map(str, gone))}" for name, gone in left_out.items() if gone
+            f"{name} has no finished, evaluated seed {', '.join(map(str, gone))}"
+            for name, gone in left_out.items()
+            if gone
         )
-    if _repeated_episodes(experiment, claim, ["sar", *[c.baseline for c in comparisons]]):
+    if _repeated_episodes(experiment, claim, ["sar", *[c.baseline for c in comparisons]], seeds):
         judged += "; each evaluation was one episode repeated (identical resets), so its interval is a point"
     return ClaimRow(claim, name, seeds, estimate, per_seed, comparisons, judged)
 
@@ -476,7 +516,8 @@ RULE = (
     "row is compared on the same seeds; a seed some method lacks is left out and named. With 3 seeds an "
     "interval over seeds spans about their range, and P(SAR-RL better) lies above 0.5 already with 8 of 9 "
     "pairs won, whose exact one-sided Mann-Whitney p is 0.10: that p, of the per-seed means, stands beside "
-    "it. Size: thresholds by the intervals' bounds; ratios by the means (a baseline at 0 meets any ratio); "
+    "it. Size: thresholds by the intervals' bounds; ratios by the means, SAR-RL's above 0 (a baseline at or "
+    "below 0 meets any ratio); "
     "distances by SAR-RL's interval reaching the paper's SAR-RL value while lying wholly above the paper's "
     "baseline value, and each baseline's reaching down to its paper value. Unstable episodes count as "
     "failures, with no credit for distance (0 m, or less if walked backwards)."
@@ -496,7 +537,8 @@ def as_markdown(rows: Sequence[ClaimRow]) -> str:
     missing = untested(rows)
     text = "\n".join(lines) + "\n\n" + RULE + "\n"
     if missing:
-        text += "\nNot tested yet (no results folder has the runs): "
+        text += "\nNot tested yet (no results folder has finished, evaluated runs of SAR-RL and each "
+        text += "baseline on a common seed): "
         text += "; ".join(c.text for c in missing) + ".\n"
     return text
 

@@ -46,9 +46,6 @@ class RunRecord:
     """SAR-RL: each synergy's share of mean |a_N| per evaluation during training (contributions.csv)."""
     metrics: list[dict[str, str]] = field(default_factory=list)
     """Rows of metrics.csv (training episodes)."""
-    done_step: int | None = None
-    """The step of done.json (None when not done or not recorded): an evaluation that scored another step
-    is of an earlier policy of this folder."""
 
     @property
     def variant(self) -> str:
@@ -147,10 +144,9 @@ def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
             "another seed's folder?); move it back, or rerun it there"
         )
     done = (path / "done.json").is_file()
-    done_step = json.loads((path / "done.json").read_text()).get("num_timesteps") if done else None
     curve, shares = read_table(path / "evals.csv"), read_table(path / CONTRIBUTIONS)
     metrics = read_table(path / "metrics.csv")
-    return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares, metrics, done_step)
+    return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares, metrics)
 
 
 def _rows(run: RunRecord, seed_dir: Path) -> list[dict[str, Any]]:
