@@ -4,13 +4,13 @@ the cost stops it").
     python benchmarks/learner_cost.py [--algos sac,tqc,crossq,simba] [--rounds 3] [--updates 50]
 
 Each candidate (names as in benchmarks/time_to_result.py: a learner with the quick presets' run settings,
-``NAME:U[:W]`` for U updates per sample and widths scaled by W) gets its agent on myoHandReorient8-v0 with
-4 envs, precision auto, one torch thread; 2,000 samples of random actions fill its buffer. Then, in
-``--rounds`` rounds that visit the candidates in turn (so a busy neighbour on the machine slows all alike),
-it times ``--updates`` gradient updates (batch 256) and 250 vector steps of collection without updates
-(the policy acting, the envs stepping, the buffer storing). Medians over rounds. Derived: samples per
-second at the candidate's updates per sample = 1 / (collect s per sample + updates per sample x s per
-update), and each one's ratio to ``sac``. Prints one JSON object (the last line).
+``NAME:U[:W]`` for U updates per sample and widths scaled by W) gets its agent on myoHandReorient8-v0
+(``--env``: another, e.g. myoLegWalk-v0) with 4 envs, precision auto, one torch thread; 2,000 samples of
+random actions fill its buffer. Then, in ``--rounds`` rounds that visit the candidates in turn (so a busy
+neighbour on the machine slows all alike), it times ``--updates`` gradient updates (batch 256) and 250 vector
+steps of collection without updates (the policy acting, the envs stepping, the buffer storing). Medians over
+rounds. Derived: samples per second at the candidate's updates per sample = 1 / (collect s per sample +
+updates per sample x s per update), and each one's ratio to ``sac``. Prints one JSON object (the last line).
 
 ``--critic-grads`` measures, instead, what :mod:`sar.frozen_critic` saves: on each candidate's own agent,
 ``--rounds`` pairs of ``--updates`` updates with the freeze and without it (the critic weights' gradients
@@ -47,12 +47,12 @@ def _agent(name: str) -> Any:
     return ttr.agent_for(name)
 
 
-def build(name: str) -> Any:
+def build(name: str, env_id: str = ENV) -> Any:
     from sar.agents import Agent, make_vec_env
     from sar.envs import make_env
 
     cfg = replace(_agent(name), learning_starts=2000)
-    venv = make_vec_env([lambda: make_env(ENV)] * cfg.n_envs, cfg)
+    venv = make_vec_env([lambda: make_env(env_id)] * cfg.n_envs, cfg)
     agent = Agent.create(cfg, venv, seed=0)
     agent.model.learn(2000)  # random actions into the buffer (learning starts at 2000), no update yet
     return agent
@@ -147,16 +147,17 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=50)
     parser.add_argument("--out", type=Path)
     parser.add_argument("--critic-grads", action="store_true", help="what sar.frozen_critic saves, instead")
+    parser.add_argument("--env", default=ENV, help="e.g. myoLegWalk-v0 (80 muscles) for the legs' costs")
     args = parser.parse_args()
     torch.set_num_threads(1)
     names = [n.strip() for n in args.algos.split(",") if n.strip()]
     if args.critic_grads:
-        result = {n: critic_grads_cost(build(n), args.rounds, args.updates) for n in names}
+        result = {n: critic_grads_cost(build(n, args.env), args.rounds, args.updates) for n in names}
         if args.out:
             args.out.write_text(json.dumps(result, indent=1))
         print(json.dumps(result))
         return
-    agents = {n: build(n) for n in names}
+    agents = {n: build(n, args.env) for n in names}
     for agent in agents.values():  # warm-up: first calls allocate
         time_updates(agent, 3)
     update: dict[str, list[float]] = {n: [] for n in names}
@@ -166,7 +167,7 @@ def main() -> None:
             update[n].append(time_updates(agent, args.updates))
             collect[n].append(time_collection(agent))
     result: dict[str, Any] = {
-        "env": ENV,
+        "env": args.env,
         "machine": {"cpu": _cpu_model(), "cores": len(os.sched_getaffinity(0)),
                     "torch": version("torch"), "stable_baselines3": version("stable-baselines3"),
                     "sb3_contrib": version("sb3-contrib"), "torch_threads": torch.get_num_threads()},
