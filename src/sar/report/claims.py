@@ -396,7 +396,7 @@ def _size_holds(claim: Claim, sar: Estimate, comparisons: list[Comparison]) -> b
         return sar.value > 0 and all(
             sar.value >= claim.ratio * max(c.estimate.value, 0.0) for c in comparisons
         )
-    # the paper's SAR-RL value within reach, and every seed's share of the interval above the paper's baseline
+    # SAR-RL's interval reaching the paper's SAR-RL value and lying wholly above the paper's baseline value
     reaches = sar.hi >= claim.sar_value and sar.lo > claim.baseline_value
     return reaches and all(c.estimate.lo <= claim.baseline_value for c in comparisons)
 
