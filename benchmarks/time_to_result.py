@@ -17,7 +17,9 @@ evaluations during training on the same episode set (``--eval-every`` samples, 1
 at seed 0 first), and running the same command again resumes unfinished runs
 from their checkpoints. A run ends at ``--samples`` or after ``--hours`` of training wall-clock.
 
-What the JSON (last line printed; also ``OUT/time_to_result.json``) holds, per candidate:
+What the JSON (last line printed; also ``OUT/time_to_result.json``) holds, from the runs that finished their
+budget (``not_finished`` lists the others: ``--report-only`` beside a measurement still running), per
+candidate:
 - ``curve``: on the evaluation steps every seed of the candidate has (runs stop after ``--hours``, so seeds
   end at different sample counts; the curve ends with the shortest), the mean over seeds, a percentile
   bootstrap band over seeds (with 3 seeds this is about the range of the seeds, not a 95% interval), ``n``
@@ -475,10 +477,13 @@ def main() -> None:
     if failed:
         sys.exit(f"{', '.join(f'{n} seed {s}' for n, s in failed)} failed; see the .log beside each run")
     try:
+        # only runs that finished their budget: a seed just started would cut every curve to its first steps
+        done = {k: r for k, r in runs.items() if finished(k)}
         result = {
             "task": args.task, "env": task["env"], "metric": task["column"],
             "eval_episodes": task["episodes"], "configs": {n: agent_for(n).to_dict() for n in names},
-            **analyse(runs, task["column"], args.reference),
+            "not_finished": sorted(f"{n} seed {s}" for n, s in runs.keys() - done.keys()),
+            **analyse(done, task["column"], args.reference),
         }  # fmt: skip
     except SarError as exc:
         print(f"time_to_result: {exc}", file=sys.stderr)

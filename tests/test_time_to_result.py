@@ -137,3 +137,36 @@ def test_evaluation_tables_with_missing_or_nan_values_are_refused():
         broken = [rows[0], {**rows[1], COL: bad}]
         with pytest.raises(ValueError, match=r"evals.csv line 3: no finite eval/success_any"):
             ttr.checked(broken, COL, "evals.csv")
+
+
+def test_a_report_beside_a_running_measurement_uses_only_finished_runs(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    def write(name, seed, values, done):
+        run = tmp_path / name / f"seed{seed}"
+        run.mkdir(parents=True)
+        rows = _evals(values, 100)
+        (run / "evals.csv").write_text(
+            "step,time/train_s,eval/success_any\n"
+            + "".join(f"{r['step']},{r['time/train_s']},{r[COL]}\n" for r in rows)
+        )
+        if done:
+            (run / "done.json").write_text('{"num_timesteps": 150000}')
+
+    for seed in range(3):
+        write("sac", seed, [0.1, 0.2, 0.3, 0.4, 0.4, 0.4], done=True)
+    write("sac_0.25_0.5", 0, [0.1, 0.3, 0.4, 0.4, 0.4, 0.4], done=True)
+    write("sac_0.25_0.5", 1, [0.1], done=False)  # just started: would cut the curve to step 0
+    done = subprocess.run(
+        [sys.executable, str(_PATH), "--out", str(tmp_path), "--algos", "sac,sac:0.25:0.5",
+         "--seeds", "0,1,2", "--report-only"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(done.stdout.splitlines()[-1])
+    assert result["not_finished"] == ["sac:0.25:0.5 seed 1", "sac:0.25:0.5 seed 2"]
+    assert result["candidates"]["sac:0.25:0.5"]["seeds"] == [0]
+    assert result["candidates"]["sac:0.25:0.5"]["curve"]["samples"][-1] == 125_000
+    assert result["pick"]["candidate"] is None and "fewer than 3 seeds" in result["pick"]["why"]
