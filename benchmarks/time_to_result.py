@@ -37,7 +37,7 @@ candidate:
 - ``at_equal_wall_clock``: the level (mean and band) at the earliest of all runs' last-evaluation times
   (where the shortest run ends: every run has been evaluated up to then);
 - ``worse_per_sample_than_sac``: evaluation steps from 50k samples on (50k included) where its band lies
-  wholly below SAC's at the same step (SAC's nearest evaluation within half an evaluation interval);
+  wholly below SAC's at the same step (SAC's nearest evaluation within half its median interval);
 - ``pick``: the rule of docs/performance.md applied: among candidates with ``worse_per_sample_than_sac``
   empty, the smallest ``fraction_of_sac_time``, and whether it meets the target (at most 1/3); no pick
   when any candidate has fewer than 3 seeds;
@@ -253,8 +253,8 @@ def time_to(
 
 def worse_per_sample(mine: dict[str, Any], sac: dict[str, Any], after: int = AFTER) -> list[int]:
     """Evaluation steps >= ``after`` where ``mine``'s band lies wholly below SAC's at SAC's nearest step
-    within half of SAC's evaluation interval (a learner with more samples per rollout evaluates at, say,
-    25,008 rather than 25,000). Refused when no step from ``after`` on has such a partner: an empty list
+    within half of SAC's median evaluation interval (a learner with more samples per rollout evaluates at,
+    say, 25,008 rather than 25,000). Refused when no step from ``after`` on has such a partner: an empty list
     must mean "never worse", not "never compared"."""
     from sar.errors import SarError
 

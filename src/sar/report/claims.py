@@ -227,11 +227,7 @@ def _scored_now(run_dir: Path, scored: str) -> bool:
 
 def _has_runs(experiment: Experiment, claim: Claim, method: str) -> bool:
     """Whether the folder holds any run of ``method`` for the claim's cells, finished or not, of any seed."""
-    return any(
-        run.method == method and not run.variant and run.role == role
-        and (role != "transfer" or run.config.env_id == env)
-        for run in experiment.runs for role, env in claim.cells
-    )  # fmt: skip
+    return any(_is_for(run, method, role, env) for run in experiment.runs for role, env in claim.cells)
 
 
 def _runs(experiment: Experiment, claim: Claim, method: str) -> dict[int, list[np.ndarray]]:
@@ -266,12 +262,16 @@ def _repeated_episodes(
     return False
 
 
-def _run_for(runs: Sequence[RunRecord], seed: int, method: str, role: str, env: str) -> RunRecord | None:
-    found = [
-        run for run in runs
-        if run.seed == seed and run.method == method and not run.variant and run.role == role
+def _is_for(run: RunRecord, method: str, role: str, env: str) -> bool:
+    """Whether ``run`` is ``method``'s own run (no ablation variant) in the cell (``role``, ``env``)."""
+    return (
+        run.method == method and not run.variant and run.role == role
         and (role != "transfer" or run.config.env_id == env)
-    ]  # fmt: skip
+    )  # fmt: skip
+
+
+def _run_for(runs: Sequence[RunRecord], seed: int, method: str, role: str, env: str) -> RunRecord | None:
+    found = [run for run in runs if run.seed == seed and _is_for(run, method, role, env)]
     if len(found) > 1:
         raise SarError(
             f"two {NAMES.get(method, method)} runs of seed {seed} in one experiment folder: "
@@ -471,10 +471,8 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
         name += f", {experiment.preset}: {budget} samples"
     per_seed = {s: _mean_over_cells(c) for s, c in sar.items()}
     judged = verdict(claim, estimate, comparisons)
-    left_out = {
-        NAMES[m]: sorted(set().union(*(set(v) for v in found.values())) - set(v))
-        for m, v in found.items()
-    }  # fmt: skip
+    everyone = set().union(*found.values())
+    left_out = {NAMES[m]: sorted(everyone - set(v)) for m, v in found.items()}
     if any(left_out.values()):
         judged += "; left out of the row, as some method lacks them: " + ", ".join(
             f"{name} has no finished, evaluated seed {', '.join(map(str, gone))}"

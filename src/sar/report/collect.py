@@ -111,11 +111,17 @@ def read_experiment(root: Path) -> Experiment:
     for seed_dir in sorted(d for d in root.iterdir() if d.is_dir() and SEED_DIR.match(d.name)):
         play_cfg = seed_dir / "play" / "config.yaml"
         play_steps = TrainConfig.load(play_cfg).steps if play_cfg.is_file() else 0
+        seed = int(SEED_DIR.match(seed_dir.name).group(1))
         fit = seed_dir / "synergies" / "fit.json"
         if fit.is_file():
-            experiment.fits[int(SEED_DIR.match(seed_dir.name).group(1))] = json.loads(fit.read_text())
+            experiment.fits[seed] = json.loads(fit.read_text())
         for cfg in find_in_results(seed_dir, "config.yaml"):
             run = _read_run(cfg.parent, seed_dir, play_steps)
+            if run.seed != seed:
+                raise SarError(
+                    f"{run.path}: config.yaml says seed {run.seed} but the run is under {seed_dir.name}/ "
+                    "(copied into another seed's folder?); move it back, or rerun it there"
+                )
             experiment.runs.append(run)
             experiment.rows += _rows(run, seed_dir)
     if experiment.recipe is None:
@@ -137,12 +143,6 @@ def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
         for d in sorted((path / "eval").glob("phi-*"))
         if d.is_dir()
     }
-    folder_seed = int(SEED_DIR.match(seed_dir.name).group(1))
-    if config.seed != folder_seed:
-        raise SarError(
-            f"{path}: config.yaml says seed {config.seed} but the run is under {seed_dir.name}/ (copied into "
-            "another seed's folder?); move it back, or rerun it there"
-        )
     done = (path / "done.json").is_file()
     curve, shares = read_table(path / "evals.csv"), read_table(path / CONTRIBUTIONS)
     metrics = read_table(path / "metrics.csv")

@@ -85,7 +85,7 @@ def _table(e: Experiment) -> tuple[list[list[str]], str]:
 
 
 def _videos(e: Experiment, out: Path, index: int) -> list[dict[str, str]]:
-    found = find_in_results(e.root, "*.mp4") + find_in_results(e.root, "*.webm")
+    found = sorted(find_in_results(e.root, "*.mp4") + find_in_results(e.root, "*.webm"))
     videos = []
     for i, path in enumerate(found):
         target = out / f"e{index}" / "videos" / f"{i:02d}-{path.name}"
