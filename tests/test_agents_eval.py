@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import tempfile
+
 import numpy as np
 import pytest
 
@@ -62,7 +64,10 @@ def test_evaluate_on_a_fake_env_scores_by_return():
 
 
 @pytest.mark.myosuite
-def test_agent_counts_samples_and_updates_and_reloads_with_its_normaliser(tmp_path):
+def test_agent_counts_samples_and_updates_and_reloads_with_its_normaliser(tmp_path, monkeypatch):
+    scratch = tmp_path / "tmp"  # where SB3's default logger would make an empty SB3-<date> folder
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     cfg = AgentConfig(
         learning_starts=100, n_envs=2, updates_per_step=0.5, buffer_size=1000, net_arch=(32, 32)
     )
@@ -71,6 +76,7 @@ def test_agent_counts_samples_and_updates_and_reloads_with_its_normaliser(tmp_pa
     assert agent.model.num_timesteps == 300
     assert agent.model._n_updates == (300 - 100) // 2  # 0.5 updates per sample after learning starts
     assert agent.normalizer.obs_rms.count > 100  # statistics were updated while training
+    assert list(scratch.glob("SB3-*")) == []  # learn() left no empty logger folder behind
     agent.save(tmp_path / "ckpt")
     loaded = Agent.load(tmp_path / "ckpt", cfg)  # no env: frozen statistics
     obs = np.random.default_rng(0).normal(size=200)

@@ -7,6 +7,7 @@ import json
 import os
 import re
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -245,6 +246,7 @@ def ray_cluster():
     )  # fmt: skip
     yield address, env
     _ray_stop(head)
+    shutil.rmtree(temp, ignore_errors=True)  # the cluster's sessions and logs (~MBs), left in /tmp before
 
 
 def _files(root: Path) -> set[str]:
@@ -409,6 +411,7 @@ def two_nodes():
     )  # fmt: skip
     yield address, env, node2
     _ray_stop(head, node2)
+    shutil.rmtree(temp, ignore_errors=True)
 
 
 def _raylet_of(ip: str) -> int:

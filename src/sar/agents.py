@@ -266,9 +266,16 @@ def policy_kwargs(config: AgentConfig) -> dict[str, Any]:
 
 def _prepare(model: Any, config: AgentConfig) -> None:
     """What a built or loaded model gets before it trains: bf16 products where asked for
-    (:mod:`sar.precision`), and no critic weight gradients in the actor's loss (:mod:`sar.frozen_critic`:
-    the same numbers, fewer products). Neither is saved with the model, so both are applied on every load."""
+    (:mod:`sar.precision`), no critic weight gradients in the actor's loss (:mod:`sar.frozen_critic`:
+    the same numbers, fewer products), and a logger that writes nothing (``sar train`` gives it TensorBoard:
+    :func:`sar.callbacks.log_losses_to_tensorboard`). None is saved with the model, so all are applied on
+    every load. Without that logger, each ``model.learn`` call of SB3 makes an empty ``SB3-<date>`` folder in
+    the temporary directory: one per run, test and benchmark."""
+    from stable_baselines3.common.logger import Logger
+
     from sar.frozen_critic import freeze_critic_in_actor_loss  # imports torch
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
 
     if resolve_precision(config.precision, str(model.device)) is Precision.BF16:
         from sar.precision import use_bf16_matmuls
