@@ -8,12 +8,17 @@ import pytest
 
 from conftest import open_in_browser
 from sar.report.collect import find_experiments
-from sar.report.page import build_report
+from sar.report.page import build_report, titles
 
 
 def test_finds_the_quick_experiments_by_their_layout(legacy_results):
     # humanoid-quick, reorient-quick(-realobjs), shadowhand-reorient-quick, shadowhand-transfer-quick
-    humanoid, experiment, realobjs, shadow, transfer = find_experiments(legacy_results)
+    experiments = find_experiments(legacy_results)
+    humanoid, experiment, realobjs, shadow, transfer = experiments
+    assert titles(experiments, legacy_results) == [  # two "reorient / quick": each named by its folder
+        "humanoid / quick", "reorient / quick (reorient-quick)", "reorient / quick (reorient-quick-realobjs)",
+        "shadowhand-reorient / quick", "shadowhand-transfer / quick",
+    ]  # fmt: skip
     assert (humanoid.recipe, humanoid.preset, humanoid.seeds) == ("humanoid", "quick", [0])
     scores = {r["method"]: r["return"] for r in humanoid.rows}
     assert scores == pytest.approx({"sar": 3929.4, "e2e": 6558.07})  # as docs/results.md says

@@ -106,6 +106,23 @@ def _run_summary(run: Any) -> str:
     )
 
 
+def titles(experiments: list[Experiment], results: Path) -> list[str]:
+    """Each experiment's section title: recipe / preset, with its folder (relative to ``results``) where
+    another experiment of the page has the same recipe and preset (three "reorient / quick" otherwise)."""
+    names = [e.name for e in experiments]
+
+    def folder(e: Experiment) -> str:
+        return (
+            str(e.root.relative_to(results))
+            if e.root.is_relative_to(results) and e.root != results
+            else e.root.name
+        )
+
+    return [
+        f"{n} ({folder(e)})" if names.count(n) > 1 else n for n, e in zip(names, experiments, strict=True)
+    ]
+
+
 def build_report(results: str | Path, out: str | Path, *, command: str = "sar report") -> Path:
     """Write ``out/index.html`` and its figures for every experiment under ``results``; returns the page."""
     results, out = Path(results), Path(out)
@@ -113,7 +130,7 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     out.mkdir(parents=True, exist_ok=True)
     _drop_previous(out, [e.root for e in experiments] + [results])
     sections = []
-    for index, e in enumerate(experiments):
+    for index, (e, title) in enumerate(zip(experiments, titles(experiments, results), strict=True)):
         figures, missing, stats = all_figures(e, out / f"e{index}")
         more, not_run = ablation_figures(e, out / f"e{index}")
         figures, missing = figures + more, missing + not_run
@@ -122,7 +139,7 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
         table, note = _table(e)
         cmd, recorded = _command(e)
         sections.append({
-            "name": e.name, "anchor": f"e{index}", "root": str(e.root), "seeds": seeds_text(len(e.seeds)),
+            "name": title, "anchor": f"e{index}", "root": str(e.root), "seeds": seeds_text(len(e.seeds)),
             "command": cmd, "recorded": recorded, "table": table, "metric_note": note, "stats": stats,
             "figures": [_figure(f, out) for f in figures], "videos": videos, "missing": missing + extra,
             "runs": [
