@@ -137,6 +137,25 @@ def test_a_ray_address_nobody_answers_at_fails_at_once(tmp_path):
     assert local.returncode == 2 and "--address goes with --backend ray" in local.stderr
 
 
+def test_the_estimate_takes_a_runs_speed_on_a_core_of_its_own(tmp_path):
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    spec = parse_spec({"preset": "smoke", "seeds": [0], "runs": [entry]}, out=tmp_path)
+    sweep = Sweep.of(spec)
+    train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
+    assert [p.config.method.value for p in train] == ["e2e"]
+    assert sweep.estimate()[2] == "assumed 120.0 samples/s per core"  # nothing measured yet
+    run = Path(train[0].run_dir)
+    run.mkdir(parents=True)
+    # ten logged intervals: on a core of its own at 60 samples/s, shared for three, starved at the last
+    speeds = [60, 30, 60, 60, 30, 60, 60, 30, 60, 2.5]
+    rows = [f"{100 * (i + 1)},{i},0.0,0.0,{v},{i}" for i, v in enumerate(speeds)]
+    (run / "metrics.csv").write_text("step,episodes,train/return,train/success_any,train/sps,time/train_s\n"
+                                     + "\n".join(rows) + "\n")  # fmt: skip
+    hours, left, source = sweep.estimate()
+    assert left == train[0].steps - 1000 and source.endswith("measured by 1 of its runs")
+    assert hours == pytest.approx(left / 60 / 3600)  # not the last row's 2.5 samples/s
+
+
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):
     spec = parse_spec(
         {

@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
 from sar.experiments.scheduler import Outcome, read_attempts, schedule
-from sar.files import last_row
+from sar.files import read_table
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
     Resources,
@@ -45,11 +45,26 @@ ASSUMED_SPS = 120.0
 agent (4 envs, 0.25 updates per sample) on the hand and the legs on this project's 2-core machines."""
 
 
+UNSHARED_QUANTILE = 0.9
+"""Which of a run's logged speeds counts as its speed on a core of its own (:func:`_measured_sps`)."""
+
+
 def _measured_sps(phase: TrainPhase) -> float | None:
-    try:
-        return float(last_row(Path(phase.run_dir) / "metrics.csv").get("train/sps", "")) or None
-    except ValueError:
+    """The run's samples/s with a core to itself: the 90th percentile of its metrics rows' ``train/sps``
+    (each the speed over one logging interval), so that the stretches it shared its core with another job,
+    tests or CI, or was starved by a busier process, do not count as its speed. The last row alone, as
+    before, gave 2.5 samples/s for a run stopped while starved, against ~60 on a core of its own. None
+    before the first row."""
+    speeds = []
+    for row in read_table(Path(phase.run_dir) / "metrics.csv"):
+        try:
+            speeds.append(float(row.get("train/sps", "")))
+        except ValueError:
+            continue
+    speeds = sorted(v for v in speeds if v > 0)
+    if not speeds:
         return None
+    return speeds[min(len(speeds) - 1, int(UNSHARED_QUANTILE * len(speeds)))]
 
 
 @dataclass
@@ -86,8 +101,9 @@ class Sweep:
 
     def estimate(self) -> tuple[float, int, str]:
         """Core-hours of training left, samples left, and where the speed came from: the samples/s
-        measured by this sweep's own runs (their last metrics row; by env, else over all of them), else
-        :data:`ASSUMED_SPS`. Evaluations, recordings and fits are not counted."""
+        measured by this sweep's own runs on a core of their own (:func:`_measured_sps`; by env, else over
+        all of them), else :data:`ASSUMED_SPS`. Evaluations, recordings and fits are not counted: on a
+        shared core the wall-clock is longer than these core-hours."""
         measured: dict[str, list[float]] = {}
         for phase in self.phases:
             if isinstance(phase, TrainPhase):
@@ -103,7 +119,7 @@ class Sweep:
                 seconds += rest / (sum(speeds) / len(speeds))
                 left += rest
         source = (
-            f"measured by {len(everything)} of its runs"
+            f"speeds on a core of their own, measured by {len(everything)} of its runs"
             if everything
             else f"assumed {ASSUMED_SPS} samples/s per core"
         )
