@@ -89,6 +89,11 @@ def test_sar_export_and_eval_of_the_file_from_the_cli(tmp_path):
     assert ev.returncode == 0, ev.stderr
     record = json.loads((tmp_path / "p.safetensors.myoHandReorient8-v0.json").read_text())
     assert len(record["episodes"]) == 3
+    policy_file = str(tmp_path / "p.safetensors")
+    ignored = subprocess.run([*sar, "eval", policy_file, "--checkpoint", "--workers", "2"],
+                             capture_output=True, text=True)  # fmt: skip
+    assert ignored.returncode == 2  # a run directory's options are refused, not silently dropped
+    assert "--checkpoint and --workers apply to a run directory" in ignored.stderr.strip().splitlines()[-1]
     policy = str(tmp_path / "p.safetensors")
     onnx = subprocess.run([*sar, "export", policy, "-o", str(tmp_path / "p.onnx")],
                           capture_output=True, text=True)  # fmt: skip

@@ -143,7 +143,12 @@ def test_the_estimate_takes_a_runs_speed_on_a_core_of_its_own(tmp_path):
     sweep = Sweep.of(spec)
     train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
     assert [p.config.method.value for p in train] == ["e2e"]
-    assert sweep.estimate()[2] == "assumed 120.0 samples/s per core"  # nothing measured yet
+    # nothing measured yet: 30 updates/s, i.e. 120 samples/s at the smoke agent's 0.25 updates per sample
+    hours, left, source = sweep.estimate()
+    assert source == "assumed 30 updates/s per core" and hours == pytest.approx(left / 120 / 3600)
+    paper = Sweep.of(parse_spec({"preset": "paper", "seeds": [0], "runs": [entry]}, out=tmp_path / "paper"))
+    hours, left, _ = paper.estimate()  # one update per sample: 30 samples/s
+    assert left == 3_000_000 and hours == pytest.approx(left / 30 / 3600)
     run = Path(train[0].run_dir)
     run.mkdir(parents=True)
     # ten logged intervals: on a core of its own at 60 samples/s, shared for three, starved at the last

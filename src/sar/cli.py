@@ -130,7 +130,8 @@ def fit(
     decoding: Annotated[
         DecodingOpt | None,
         typer.Option(
-            help="inverse: reproduce decoded activations (default); direct: the reference's behaviour"
+            help="inverse: reproduce decoded activations (the default for activations); direct: the "
+            "reference's behaviour (the default for action-space data, robots)"
         ),
     ] = None,
     whiten: Annotated[WhitenOpt, typer.Option(help="FastICA whitening")] = WhitenOpt.unit_variance,
@@ -448,6 +449,13 @@ def eval_(
     from sar.runs import Run, evaluate_run
 
     if run.suffix == ".safetensors":
+        given = [name for name, on in (("--checkpoint", checkpoint), ("--stochastic", stochastic),
+                                       ("--workers", workers is not None)) if on]  # fmt: skip
+        if given:
+            raise SarError(
+                f"{' and '.join(given)} apply to a run directory, not to a policy file from `sar export` "
+                "(its deterministic policy, evaluated in this process); leave them out, or give the run"
+            )
         _eval_exported(run, env, episodes, seed)
         return
     opened_run = Run.open(run)
@@ -477,9 +485,13 @@ def run(
             "reorient-phi-posthoc, reorient-first-last, reorient-random, reorient-decoding"
         ),
     ],
-    preset: Annotated[str, typer.Option(help="budget: smoke (CI), quick (~2 h per method here), paper")] = (
-        "smoke"
-    ),
+    preset: Annotated[
+        str,
+        typer.Option(
+            help="budget: smoke (CI), quick (~1.3 h per method's samples on one core), paper; also "
+            "paper-samples (reorient) and medium (locomotion): docs/experiments.md"
+        ),
+    ] = "smoke",
     methods: Annotated[str, typer.Option(help="comma-separated: sar, e2e, curr")] = "sar,e2e,curr",
     seeds: Annotated[str, typer.Option(help="comma-separated seeds, e.g. 0,1,2")] = "0",
     out: Annotated[Path, typer.Option("--out", help="results root")] = Path("runs"),
@@ -560,7 +572,11 @@ def sweep(
     ] = None,
     dry_run: Annotated[bool, typer.Option(help="print the plan and what is done, run nothing")] = False,
     preset: Annotated[
-        str | None, typer.Option(help="smoke, quick or paper (replaces the file's top-level preset)")
+        str | None,
+        typer.Option(
+            help="smoke, quick, paper, or a recipe's own (paper-samples, medium); replaces the file's "
+            "top-level preset"
+        ),
     ] = None,
     seeds: Annotated[
         str | None, typer.Option(help="comma-separated seeds (replaces the file's top-level seeds)")
@@ -649,7 +665,7 @@ def export(
         Path, typer.Argument(help="a run directory (from sar train / play / run), or a .safetensors policy")
     ],
     output: Annotated[
-        Path, typer.Option("-o", "--output", help="the policy file: .safetensors, or .onnx (sar-rl[onnx])")
+        Path, typer.Option("-o", "--output", help="the policy file: .safetensors, or .onnx (the onnx extra)")
     ],
     checkpoint: Annotated[bool, typer.Option(help="the latest checkpoint instead of final/")] = False,
 ) -> None:
@@ -884,7 +900,10 @@ def user_error(exc: BaseException) -> str | None:
         return _one_line(exc)
     if isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in EXTRAS:
         extra = EXTRAS[(exc.name or "").split(".")[0]]
-        return f"this needs the '{extra}' extra ({exc.name} is not installed): pip install 'sar-rl[{extra}]'"
+        return (
+            f"this needs the '{extra}' extra ({exc.name} is not installed): "
+            f"pip install -e '.[{extra}]' in your clone of sar"
+        )
     return None
 
 

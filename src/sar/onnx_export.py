@@ -94,7 +94,9 @@ def write_onnx(policy: ExportedPolicy, output: str | Path) -> Path:
         import onnx
         from onnx import TensorProto, helper
     except ImportError:
-        raise SarError("ONNX export needs the onnx package: pip install 'sar-rl[onnx]'") from None
+        raise SarError(
+            "ONNX export needs the onnx package: pip install -e '.[onnx]' in your clone of sar"
+        ) from None
     t, meta = policy.tensors, policy.meta
     g = _Graph()
     obs_dim = int(t["obs.mean"].shape[-1])

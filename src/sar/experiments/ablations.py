@@ -15,7 +15,7 @@ episodes are the preset's, as for the main experiment.
 - ``reorient-random``: SAR versus a random representation of the same shapes
   (:meth:`sar.synergies.SynergyBasis.random`).
 - ``reorient-decoding``: the default space-correct decoding against the reference's (decoded activations
-  sent to the env as actions; ../shared/REFERENCE.md).
+  sent to the env as actions, which the hand envs push through their sigmoid again: docs/synergies.md).
 """
 
 from __future__ import annotations

@@ -52,7 +52,7 @@ def data_root() -> Path:
     if spec is None or not spec.submodule_search_locations:
         raise SarError(
             "the real objects need the 'realobjs' extra (pybullet's meshes, trimesh), which is not "
-            "installed; install it with: pip install 'sar-rl[realobjs]'"
+            "installed; install it with: pip install -e '.[realobjs]' in your clone of sar"
         )
     return Path(next(iter(spec.submodule_search_locations)))
 
@@ -78,7 +78,7 @@ def load_meshes(name: str) -> ObjectMeshes:
     except ImportError as exc:
         raise SarError(
             f"the real objects need the 'realobjs' extra ({exc.name} is missing); install it with: "
-            "pip install 'sar-rl[realobjs]'"
+            "pip install -e '.[realobjs]' in your clone of sar"
         ) from None
 
     obj = get_object(name)

@@ -40,9 +40,17 @@ from sar.sweep.spec import (
 __all__ = ["SpecError", "Sweep", "SweepSpec", "load_spec", "parse_grid", "parse_spec"]
 
 
-ASSUMED_SPS = 120.0
-"""Samples/s of one training run on one core before any run of the sweep has measured its own: the quick
-agent (4 envs, 0.25 updates per sample) on the hand and the legs on this project's 2-core machines."""
+ASSUMED_UPDATES_PER_S = 30.0
+"""Gradient updates per second of one training run on one core, before any run of the sweep has measured
+its speed. The update is most of a sample's cost (docs/performance.md), so samples/s scale as 1 / updates
+per sample: on this project's 2-core machines the quick agent (0.25 updates per sample) ran ~120
+samples/s on the hand and the legs, the paper's (one per sample) ~29."""
+MIN_UPDATES_PER_SAMPLE = 0.05
+"""Below this the env's step, not the update, bounds the speed: the scaling stops here."""
+
+
+def _updates_per_sample(phase: TrainPhase) -> float:
+    return max(phase.config.agent.updates_per_step, MIN_UPDATES_PER_SAMPLE)
 
 
 UNSHARED_QUANTILE = 0.9
@@ -100,28 +108,29 @@ class Sweep:
         return {key: index[id(run)] for key, run in self.owner.items()}
 
     def estimate(self) -> tuple[float, int, str]:
-        """Core-hours of training left, samples left, and where the speed came from: the samples/s
-        measured by this sweep's own runs on a core of their own (:func:`_measured_sps`; by env, else over
-        all of them), else :data:`ASSUMED_SPS`. Evaluations, recordings and fits are not counted: on a
-        shared core the wall-clock is longer than these core-hours."""
-        measured: dict[str, list[float]] = {}
+        """Core-hours of training left, samples left, and where the speed came from: the speed measured by
+        this sweep's own runs on a core of their own (:func:`_measured_sps`; by env, else over all of them),
+        else :data:`ASSUMED_UPDATES_PER_S`; as updates per second, so that a run's speed carries over to a
+        preset with other updates per sample (``paper``'s one against ``quick``'s 0.25). Evaluations,
+        recordings and fits are not counted: on a shared core the wall-clock is longer than these hours."""
+        measured: dict[str, list[float]] = {}  # updates per second, by env
         for phase in self.phases:
             if isinstance(phase, TrainPhase):
                 sps = _measured_sps(phase)
                 if sps:
-                    measured.setdefault(phase.config.env_id, []).append(sps)
+                    measured.setdefault(phase.config.env_id, []).append(sps * _updates_per_sample(phase))
         everything = [v for values in measured.values() for v in values]
         seconds, left = 0.0, 0
         for phase in self.phases:
             if isinstance(phase, TrainPhase) and not phase.done():
                 rest = max(0, phase.steps - phase.steps_done())
-                speeds = measured.get(phase.config.env_id) or everything or [ASSUMED_SPS]
-                seconds += rest / (sum(speeds) / len(speeds))
+                speeds = measured.get(phase.config.env_id) or everything or [ASSUMED_UPDATES_PER_S]
+                seconds += rest * _updates_per_sample(phase) / (sum(speeds) / len(speeds))
                 left += rest
         source = (
             f"speeds on a core of their own, measured by {len(everything)} of its runs"
             if everything
-            else f"assumed {ASSUMED_SPS} samples/s per core"
+            else f"assumed {ASSUMED_UPDATES_PER_S:g} updates/s per core"
         )
         return seconds / 3600, left, source
 
