@@ -8,7 +8,17 @@ import numpy as np
 import pytest
 
 from sar.evaluate import EpisodeRecord, EvalResult
-from sar.report.claims import CLAIMS, Comparison, as_markdown, claims_table, evaluate_claim, untested, verdict
+from sar.report.claims import (
+    CLAIMS,
+    EARLIER,
+    Comparison,
+    as_markdown,
+    claims_table,
+    evaluate_claim,
+    split_superseded,
+    untested,
+    verdict,
+)
 from sar.report.collect import Experiment, RunRecord, find_experiments
 from sar.report.stats import Estimate
 from sar.runconfig import Method, TrainConfig
@@ -66,6 +76,30 @@ def test_three_seeds_where_sar_rl_solves_reorient100_reproduce_the_headline(tmp_
     assert e2e.direction.value == 1.0 and e2e.direction.lo == 1.0  # every SAR-RL run beats every RL-E2E run
     assert row.verdict == "reproduced"
     assert "0.850 [" in row.cells()["sar"] and "per seed 0.850, 0.800, 0.900" in row.cells()["sar"]
+
+
+def test_a_superseded_folders_rows_move_to_the_earlier_table_once_its_successor_has_them(tmp_path):
+    def runs(folder: str, seeds: range, methods: tuple[str, ...]) -> list[RunRecord]:
+        return [_run(tmp_path / folder, s, m, [i < 30 for i in range(100)]) for s in seeds for m in methods]
+
+    early = Experiment(tmp_path / "early", "reorient", "quick", runs=runs("early", range(1), ("sar", "e2e")),
+                       superseded_by="campaign")  # fmt: skip
+    campaign = Experiment(
+        tmp_path / "campaign", "reorient", "quick", runs=runs("campaign", range(3), ("sar",))
+    )
+    rows = claims_table([early, campaign])
+    assert split_superseded(rows, [early, campaign]) == (
+        rows,
+        [],
+    )  # the campaign has no row yet: early stands
+    assert {r.folder for r in rows} == {"early"}
+    campaign.runs += runs("campaign", range(3), ("e2e",))
+    rows = claims_table([early, campaign])
+    current, earlier = split_superseded(rows, [early, campaign])
+    assert {r.folder for r in current} == {"campaign"} and {r.folder for r in earlier} == {"early"}
+    assert {r.claim.key for r in current} == {r.claim.key for r in earlier}
+    text = as_markdown(current, earlier)
+    assert text.index("Verdict rule") < text.index(EARLIER) < text.index("Not tested yet")
 
 
 def test_the_committed_results_in_the_claims_table(legacy_results):

@@ -635,10 +635,11 @@ def claims(
     """Print the paper's headline claims against what RESULTS measured, as a Markdown table: each with the
     paper's numbers, ours with 95% intervals, seeds and budget, and a verdict by the rule printed under it
     (docs/results.md)."""
-    from sar.report.claims import as_markdown, claims_table
+    from sar.report.claims import as_markdown, claims_table, split_superseded
     from sar.report.collect import find_experiments
 
-    _echo(as_markdown(claims_table(find_experiments(results))).rstrip())
+    experiments = find_experiments(results)
+    _echo(as_markdown(*split_superseded(claims_table(experiments), experiments)).rstrip())
 
 
 def _eval_exported(path: Path, envs: list[str] | None, episodes: int, seed: int) -> None:

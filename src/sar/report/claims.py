@@ -347,11 +347,14 @@ class ClaimRow:
 
     claim: Claim
     experiment: str
+    """The row's folder as shown: its name, budget and samples."""
     seeds: list[int]
     sar: Estimate
     sar_per_seed: dict[int, float]
     comparisons: list[Comparison]
     verdict: str
+    folder: str = ""
+    """The experiment folder's own name (``Experiment.root.name``), which ``superseded_by`` refers to."""
 
     def cells(self) -> dict[str, str]:
         """The row as text, for the page and for docs/results.md."""
@@ -481,7 +484,7 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
         )
     if _repeated_episodes(experiment, claim, ["sar", *[c.baseline for c in comparisons]], seeds):
         judged += "; each evaluation was one episode repeated (identical resets), so its interval is a point"
-    return ClaimRow(claim, name, seeds, estimate, per_seed, comparisons, judged)
+    return ClaimRow(claim, name, seeds, estimate, per_seed, comparisons, judged, experiment.root.name)
 
 
 def claims_table(experiments: Sequence[Experiment]) -> list[ClaimRow]:
@@ -493,6 +496,19 @@ def claims_table(experiments: Sequence[Experiment]) -> list[ClaimRow]:
             if row is not None:
                 rows.append(row)
     return rows
+
+
+def split_superseded(
+    rows: Sequence[ClaimRow], experiments: Sequence[Experiment]
+) -> tuple[list[ClaimRow], list[ClaimRow]]:
+    """The rows that stand, and the earlier ones they replace: a row of a folder whose experiment.json says
+    ``superseded_by: F`` goes to the second list once folder F has a row for the same claim (decided before
+    the campaign's 3-seed numbers: its folders replace the single-seed runs made before it, docs/results.md).
+    Until F has that row, the earlier row stands."""
+    later = {e.root.name: e.superseded_by for e in experiments if e.superseded_by}
+    have = {(r.folder, r.claim.key) for r in rows}
+    earlier = [r for r in rows if r.folder in later and (later[r.folder], r.claim.key) in have]
+    return [r for r in rows if r not in earlier], earlier
 
 
 def untested(rows: Sequence[ClaimRow]) -> list[Claim]:
@@ -522,8 +538,7 @@ RULE = (
 )
 
 
-def as_markdown(rows: Sequence[ClaimRow]) -> str:
-    """The claims table as Markdown (docs/results.md), with the rule under it."""
+def _markdown_table(rows: Sequence[ClaimRow]) -> str:
     head = "| claim | paper | ours: folder, budget (seeds) | SAR-RL [95% CI] | baselines [95% CI] | verdict |"
     lines = [head, "|---|---|---|---|---|---|"]
     for row in rows:
@@ -532,8 +547,22 @@ def as_markdown(rows: Sequence[ClaimRow]) -> str:
             f"| {c['claim']} | {c['paper']} | {c['experiment']} ({c['seeds']}) | {c['sar']} "
             f"| {c['baselines']} | {c['verdict']} |"
         )
-    missing = untested(rows)
-    text = "\n".join(lines) + "\n\n" + RULE + "\n"
+    return "\n".join(lines)
+
+
+EARLIER = (
+    "Earlier runs, replaced by a later folder's row for the same claim (their experiment.json names it: "
+    "superseded_by); kept for the record, not for the verdicts:"
+)
+
+
+def as_markdown(rows: Sequence[ClaimRow], earlier: Sequence[ClaimRow] = ()) -> str:
+    """The claims table as Markdown (docs/results.md), with the rule under it, and the earlier rows
+    (:func:`split_superseded`) in a table of their own after it."""
+    missing = untested([*rows, *earlier])
+    text = _markdown_table(rows) + "\n\n" + RULE + "\n"
+    if earlier:
+        text += "\n" + EARLIER + "\n\n" + _markdown_table(earlier) + "\n"
     if missing:
         text += "\nNot tested yet (no results folder has finished, evaluated runs of SAR-RL and each "
         text += "baseline on a common seed): "

@@ -74,6 +74,9 @@ class Experiment:
     """synergies/fit.json by seed (VAF curve, frames, N)."""
     command: str | None = None
     """The `sar run` command line, when experiment.json recorded it."""
+    superseded_by: str | None = None
+    """experiment.json's ``superseded_by``: the folder name of a later experiment whose claims rows replace
+    this one's, once it has them (:func:`sar.report.claims.split_superseded`)."""
     rows: list[dict[str, Any]] = field(default_factory=list)
     """The experiment table: one row per run and evaluation env (:func:`sar.report.summary.eval_row`)."""
 
@@ -107,7 +110,10 @@ def find_experiments(results: str | Path) -> list[Experiment]:
 
 def read_experiment(root: Path) -> Experiment:
     meta = json.loads((root / EXPERIMENT_FILE).read_text()) if (root / EXPERIMENT_FILE).is_file() else {}
-    experiment = Experiment(root, meta.get("recipe"), meta.get("preset"), command=meta.get("command"))
+    experiment = Experiment(
+        root, meta.get("recipe"), meta.get("preset"), command=meta.get("command"),
+        superseded_by=meta.get("superseded_by"),
+    )  # fmt: skip
     for seed_dir in sorted(d for d in root.iterdir() if d.is_dir() and SEED_DIR.match(d.name)):
         play_cfg = seed_dir / "play" / "config.yaml"
         play_steps = TrainConfig.load(play_cfg).steps if play_cfg.is_file() else 0

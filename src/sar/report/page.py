@@ -17,7 +17,7 @@ import jinja2
 from sar import __version__
 from sar.files import find_in_results
 from sar.report.ablations import ablation_figures
-from sar.report.claims import RULE, claims_table, page_rows, untested
+from sar.report.claims import EARLIER, RULE, claims_table, page_rows, split_superseded, untested
 from sar.report.collect import Experiment, find_experiments
 from sar.report.figures import LABELS, Figure, Missing, all_figures, metric_label, seeds_text
 from sar.report.summary import table_cells
@@ -152,11 +152,12 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     page = jinja2.Environment(loader=loader, autoescape=True, undefined=jinja2.StrictUndefined).get_template(
         TEMPLATE
     )
-    claims = claims_table(experiments)
+    claims, earlier = split_superseded(claims_table(experiments), experiments)
     text = page.render(
         results=str(results), made=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"), version=__version__,
         commit=_commit(), command=html.unescape(command), experiments=sections,
-        claims=page_rows(claims), claims_rule=RULE, claims_untested=[c.text for c in untested(claims)],
+        claims=page_rows(claims), claims_rule=RULE, claims_earlier=page_rows(earlier),
+        claims_earlier_note=EARLIER, claims_untested=[c.text for c in untested([*claims, *earlier])],
     )  # fmt: skip
     path = out / "index.html"
     path.write_text(text)
