@@ -1,6 +1,10 @@
 """Copy the small, reviewable result files of a `sar run` experiment into a folder (never checkpoints).
 
-Usage: python examples/export_results.py runs/reorient/quick docs/results/reorient-quick
+Usage: python examples/export_results.py runs/reorient/quick docs/results/reorient-quick [--finished]
+
+With --finished, a training run that has not finished (a config.yaml without done.json: a sweep is still
+training it, or was stopped) is left out with everything under it, so that an export taken while a
+campaign runs holds only its finished phases.
 
 Keeps each run's config.yaml, metrics.csv, evals.csv (evaluations during training), contributions.csv
 (SAR-RL's synergy shares), done.json and eval/*.json (checkpoint evaluations included), the
@@ -26,11 +30,15 @@ KEEP = (
 )  # fmt: skip
 
 
-def export(src: Path, dest: Path) -> list[Path]:
+def export(src: Path, dest: Path, *, finished: bool = False) -> list[Path]:
     """Copy every file under ``src`` matching :data:`KEEP` (relative to its run folder) to ``dest``; safe
-    beside a sweep that is writing ``src`` (checkpoints, which it rotates, are never entered)."""
+    beside a sweep that is writing ``src`` (checkpoints, which it rotates, are never entered). With
+    ``finished``, unfinished training runs (config.yaml, no done.json) and all under them are left out."""
     copied = []
     for here, dirs, files in walk_results(src):
+        if finished and "config.yaml" in files and "done.json" not in files:
+            dirs[:] = []
+            continue
         dirs[:] = [d for d in dirs if d != "final"]  # the final model: weights only
         for name in files:
             rel = f"eval/{name}" if here.name == "eval" else name
@@ -44,12 +52,13 @@ def export(src: Path, dest: Path) -> list[Path]:
 
 
 def main() -> None:
-    if len(sys.argv) != 3:
+    args = [a for a in sys.argv[1:] if a != "--finished"]
+    if len(args) != 2 or any(a.startswith("-") for a in args):
         sys.exit(__doc__.split("\n\n")[1])
-    src, dest = Path(sys.argv[1]), Path(sys.argv[2])
+    src, dest = Path(args[0]), Path(args[1])
     if not src.is_dir():
         sys.exit(f"{src}: no such experiment folder (give e.g. runs/reorient/quick)")
-    copied = export(src, dest)
+    copied = export(src, dest, finished="--finished" in sys.argv[1:])
     print(f"copied {len(copied)} files to {dest}")
 
 

@@ -173,6 +173,28 @@ def test_an_evaluation_is_done_only_for_the_policy_it_scored(tmp_path):
     assert not again.done()  # not the step it scored
 
 
+def test_an_export_with_finished_leaves_out_the_runs_still_training(tmp_path):
+    src, dest = tmp_path / "quick", tmp_path / "export"
+    for run, finished in (("seed0/e2e", True), ("seed1/e2e", False)):
+        (src / run / "eval").mkdir(parents=True)
+        for name in (
+            "config.yaml",
+            "metrics.csv",
+            "eval/myoHandReorient100-v0.json",
+            *(["done.json"] * finished),
+        ):
+            (src / run / name).write_text("{}")
+    (src / "seed1" / "synergies").mkdir()
+    (src / "seed1" / "synergies" / "fit.json").write_text("{}")  # not a training run: kept
+    subprocess.run([sys.executable, str(EXPORT), str(src), str(dest), "--finished"], check=True)
+    kept = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
+    run = "seed0/e2e/"
+    assert kept == [f"{run}config.yaml", f"{run}done.json", f"{run}eval/myoHandReorient100-v0.json",
+                    f"{run}metrics.csv", "seed1/synergies/fit.json"]  # fmt: skip
+    subprocess.run([sys.executable, str(EXPORT), str(src), str(tmp_path / "all")], check=True)
+    assert (tmp_path / "all" / "seed1" / "e2e" / "metrics.csv").is_file()  # without it, everything
+
+
 def _record(solved: bool, distance: float = 0.0, unstable: bool = False, ret: float = 1.0) -> EpisodeRecord:
     return EpisodeRecord(ret, 50, solved, solved, distance, unstable)
 
