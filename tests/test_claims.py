@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sar.errors import SarError
 from sar.evaluate import EpisodeRecord, EvalResult
 from sar.report.claims import (
     CLAIMS,
@@ -79,27 +80,40 @@ def test_three_seeds_where_sar_rl_solves_reorient100_reproduce_the_headline(tmp_
 
 
 def test_a_superseded_folders_rows_move_to_the_earlier_table_once_its_successor_has_them(tmp_path):
-    def runs(folder: str, seeds: range, methods: tuple[str, ...]) -> list[RunRecord]:
-        return [_run(tmp_path / folder, s, m, [i < 30 for i in range(100)]) for s in seeds for m in methods]
+    def experiment(name: str, seeds: int, methods: tuple[str, ...], superseded_by: str | None) -> Experiment:
+        runs = [
+            _run(tmp_path / name, s, m, [i < 30 for i in range(100)]) for s in range(seeds) for m in methods
+        ]
+        return Experiment(tmp_path / name, "reorient", "quick", runs=runs, superseded_by=superseded_by)
 
-    early = Experiment(tmp_path / "early", "reorient", "quick", runs=runs("early", range(1), ("sar", "e2e")),
-                       superseded_by="campaign")  # fmt: skip
-    campaign = Experiment(
-        tmp_path / "campaign", "reorient", "quick", runs=runs("campaign", range(3), ("sar",))
-    )
+    def names(rows: list) -> set[str]:
+        return {Path(r.folder).name for r in rows}
+
+    early = experiment("early", 1, ("sar", "e2e"), "campaign")
+    campaign = experiment("campaign", 3, ("sar",), None)
     rows = claims_table([early, campaign])
+    assert names(rows) == {"early"}
     assert split_superseded(rows, [early, campaign]) == (
         rows,
         [],
     )  # the campaign has no row yet: early stands
-    assert {r.folder for r in rows} == {"early"}
-    campaign.runs += runs("campaign", range(3), ("e2e",))
+    campaign.runs += experiment("campaign", 3, ("e2e",), None).runs
     rows = claims_table([early, campaign])
     current, earlier = split_superseded(rows, [early, campaign])
-    assert {r.folder for r in current} == {"campaign"} and {r.folder for r in earlier} == {"early"}
+    assert names(current) == {"campaign"} and names(earlier) == {"early"}
     assert {r.claim.key for r in current} == {r.claim.key for r in earlier}
     text = as_markdown(current, earlier)
     assert text.index("Verdict rule") < text.index(EARLIER) < text.index("Not tested yet")
+    # a chain, earliest -> early -> campaign, moves both; a folder naming itself, or a cycle, is refused
+    chain = [experiment("earliest", 1, ("sar", "e2e"), "early"), early, campaign]
+    current, earlier = split_superseded(claims_table(chain), chain)
+    assert names(current) == {"campaign"} and names(earlier) == {"earliest", "early"}
+    campaign.superseded_by = "campaign"
+    with pytest.raises(SarError, match="names the folder itself"):
+        split_superseded(claims_table(chain), chain)
+    campaign.superseded_by = "earliest"
+    with pytest.raises(SarError, match="forms a cycle"):
+        split_superseded(claims_table(chain), chain)
 
 
 def test_the_committed_results_in_the_claims_table(legacy_results):

@@ -139,11 +139,11 @@ def test_a_ray_address_nobody_answers_at_fails_at_once(tmp_path):
 
 def test_the_estimate_takes_a_runs_speed_on_a_core_of_its_own(tmp_path):
     entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
-    spec = parse_spec({"preset": "smoke", "seeds": [0], "runs": [entry]}, out=tmp_path)
+    spec = parse_spec({"preset": "quick", "seeds": [0], "runs": [entry]}, out=tmp_path)
     sweep = Sweep.of(spec)
     train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
     assert [p.config.method.value for p in train] == ["e2e"]
-    # nothing measured yet: 30 updates/s, i.e. 120 samples/s at the smoke agent's 0.25 updates per sample
+    # nothing measured yet: 30 updates/s, i.e. 120 samples/s at the quick agent's 0.25 updates per sample
     hours, left, source = sweep.estimate()
     assert source == "assumed 30 updates/s per core" and hours == pytest.approx(left / 120 / 3600)
     paper = Sweep.of(parse_spec({"preset": "paper", "seeds": [0], "runs": [entry]}, out=tmp_path / "paper"))
@@ -151,14 +151,20 @@ def test_the_estimate_takes_a_runs_speed_on_a_core_of_its_own(tmp_path):
     assert left == 3_000_000 and hours == pytest.approx(left / 30 / 3600)
     run = Path(train[0].run_dir)
     run.mkdir(parents=True)
-    # ten logged intervals: on a core of its own at 60 samples/s, shared for three, starved at the last
-    speeds = [60, 30, 60, 60, 30, 60, 60, 30, 60, 2.5]
-    rows = [f"{100 * (i + 1)},{i},0.0,0.0,{v},{i}" for i, v in enumerate(speeds)]
-    (run / "metrics.csv").write_text("step,episodes,train/return,train/success_any,train/sps,time/train_s\n"
-                                     + "\n".join(rows) + "\n")  # fmt: skip
+    # warm-up rows (no updates, fast), then ten windows of 5,000 samples: at 60 samples/s on a core of its
+    # own, three shared at 30, the last starved at 2.5 (the mean since the start would carry those along)
+    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
+    step = train[0].config.agent.learning_starts  # the first row at or after it starts the first window
+    clock = step / 2500
+    rows = [f"{step // 2},1,0.0,0.0,2500.0,{clock / 2:.2f}", f"{step},2,0.0,0.0,2500.0,{clock:.2f}"]
+    for speed in [60, 30, 60, 60, 30, 60, 60, 30, 60, 2.5]:
+        for _ in range(5):
+            step, clock = step + 1000, clock + 1000 / speed
+            rows.append(f"{step},0,0.0,0.0,{step / clock:.3f},{clock:.2f}")
+    (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
     hours, left, source = sweep.estimate()
-    assert left == train[0].steps - 1000 and source.endswith("measured by 1 of its runs")
-    assert hours == pytest.approx(left / 60 / 3600)  # not the last row's 2.5 samples/s
+    assert left == train[0].steps - step and source.endswith("measured by 1 of its runs")
+    assert hours == pytest.approx(left / 60 / 3600, rel=1e-3)  # not 2.5, nor a mean dragged down to ~13
 
 
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):

@@ -453,8 +453,9 @@ def eval_(
                                        ("--workers", workers is not None)) if on]  # fmt: skip
         if given:
             raise SarError(
-                f"{' and '.join(given)} apply to a run directory, not to a policy file from `sar export` "
-                "(its deterministic policy, evaluated in this process); leave them out, or give the run"
+                f"{' and '.join(given)} {'applies' if len(given) == 1 else 'apply'} to a run directory, "
+                "not to a policy file from `sar export` (its deterministic policy, evaluated in this "
+                "process); leave them out, or give the run"
             )
         _eval_exported(run, env, episodes, seed)
         return

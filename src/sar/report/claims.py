@@ -354,7 +354,7 @@ class ClaimRow:
     comparisons: list[Comparison]
     verdict: str
     folder: str = ""
-    """The experiment folder's own name (``Experiment.root.name``), which ``superseded_by`` refers to."""
+    """The experiment folder's resolved path, to which another folder's ``superseded_by`` may point."""
 
     def cells(self) -> dict[str, str]:
         """The row as text, for the page and for docs/results.md."""
@@ -484,7 +484,9 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
         )
     if _repeated_episodes(experiment, claim, ["sar", *[c.baseline for c in comparisons]], seeds):
         judged += "; each evaluation was one episode repeated (identical resets), so its interval is a point"
-    return ClaimRow(claim, name, seeds, estimate, per_seed, comparisons, judged, experiment.root.name)
+    return ClaimRow(
+        claim, name, seeds, estimate, per_seed, comparisons, judged, str(experiment.root.resolve())
+    )
 
 
 def claims_table(experiments: Sequence[Experiment]) -> list[ClaimRow]:
@@ -502,13 +504,39 @@ def split_superseded(
     rows: Sequence[ClaimRow], experiments: Sequence[Experiment]
 ) -> tuple[list[ClaimRow], list[ClaimRow]]:
     """The rows that stand, and the earlier ones they replace: a row of a folder whose experiment.json says
-    ``superseded_by: F`` goes to the second list once folder F has a row for the same claim (decided before
-    the campaign's 3-seed numbers: its folders replace the single-seed runs made before it, docs/results.md).
-    Until F has that row, the earlier row stands."""
-    later = {e.root.name: e.superseded_by for e in experiments if e.superseded_by}
+    ``superseded_by: F`` (a folder beside it: ``Path(folder).parent / F``) goes to the second list once F, or
+    a folder F is in turn superseded by, has a row for the same claim (decided before the campaign's 3-seed
+    numbers: its folders replace the single-seed runs made before it, docs/results.md). Until then the
+    earlier row stands. A folder naming itself, or a cycle of them, is refused."""
+    later: dict[str, str] = {}
+    for e in experiments:
+        if e.superseded_by:
+            target = str((e.root.parent / e.superseded_by).resolve())
+            if target == str(e.root.resolve()):
+                raise SarError(f"{e.root}/experiment.json: superseded_by names the folder itself; remove it")
+            later[str(e.root.resolve())] = target
+    for start in later:  # a chain must end: A -> B -> A would move both rows out of the table
+        seen, at = [start], later[start]
+        while at in later:
+            if at in seen:
+                raise SarError(
+                    "experiment.json superseded_by forms a cycle: " + " -> ".join([*seen, at])
+                    + "; one of them must name none"
+                )  # fmt: skip
+            seen.append(at)
+            at = later[at]
     have = {(r.folder, r.claim.key) for r in rows}
-    earlier = [r for r in rows if r.folder in later and (later[r.folder], r.claim.key) in have]
-    return [r for r in rows if r not in earlier], earlier
+
+    def replaced(row: ClaimRow) -> bool:
+        at = later.get(row.folder)
+        while at is not None:
+            if (at, row.claim.key) in have:
+                return True
+            at = later.get(at)
+        return False
+
+    earlier = [r for r in rows if replaced(r)]
+    return [r for r in rows if not replaced(r)], earlier
 
 
 def untested(rows: Sequence[ClaimRow]) -> list[Claim]:

@@ -75,8 +75,9 @@ class Experiment:
     command: str | None = None
     """The `sar run` command line, when experiment.json recorded it."""
     superseded_by: str | None = None
-    """experiment.json's ``superseded_by``: the folder name of a later experiment whose claims rows replace
-    this one's, once it has them (:func:`sar.report.claims.split_superseded`)."""
+    """experiment.json's ``superseded_by``: a later experiment folder beside this one (relative to its
+    parent) whose claims rows replace this one's once it has them
+    (:func:`sar.report.claims.split_superseded`)."""
     rows: list[dict[str, Any]] = field(default_factory=list)
     """The experiment table: one row per run and evaluation env (:func:`sar.report.summary.eval_row`)."""
 

@@ -54,24 +54,42 @@ def _updates_per_sample(phase: TrainPhase) -> float:
 
 
 UNSHARED_QUANTILE = 0.9
-"""Which of a run's logged speeds counts as its speed on a core of its own (:func:`_measured_sps`)."""
+"""Which of a run's measured speeds counts as its speed on a core of its own (:func:`_measured_sps`)."""
+WINDOW_SAMPLES = 5_000
+"""Samples per window over which a speed is measured (a metrics row comes every ~1,000 samples)."""
 
 
 def _measured_sps(phase: TrainPhase) -> float | None:
-    """The run's samples/s with a core to itself: the 90th percentile of its metrics rows' ``train/sps``
-    (each the speed over one logging interval), so that the stretches it shared its core with another job,
-    tests or CI, or was starved by a busier process, do not count as its speed. The last row alone, as
-    before, gave 2.5 samples/s for a run stopped while starved, against ~60 on a core of its own. None
-    before the first row."""
-    speeds = []
+    """The run's samples/s with a core to itself: the 90th percentile of its speeds over windows of
+    :data:`WINDOW_SAMPLES` samples, each from two metrics rows (samples over ``time/train_s`` between them),
+    after ``learning_starts`` (random warm-up samples cost no update). The stretches it shared its core
+    with another job, tests or CI, or was starved by a busier process, thus do not count as its speed.
+    ``train/sps`` itself is the mean since the process started, which carries a starved stretch into every
+    later row; the last row alone, as before, gave 2.5 samples/s for a run stopped while starved, against
+    ~60 on a core of its own. A run with less than one window: its mean speed after warm-up. None before
+    two such rows."""
+    points = []
     for row in read_table(Path(phase.run_dir) / "metrics.csv"):
         try:
-            speeds.append(float(row.get("train/sps", "")))
-        except ValueError:
+            step, seconds = float(row["step"]), float(row["time/train_s"])
+        except (KeyError, ValueError):  # a table without the clock column: nothing to measure
             continue
-    speeds = sorted(v for v in speeds if v > 0)
+        if step >= phase.config.agent.learning_starts:
+            points.append((step, seconds))
+    speeds = []
+    if points:
+        start = points[0]
+        for step, seconds in points[1:]:
+            if step < start[0] or seconds < start[1]:  # records dropped on a resume: a new window
+                start = (step, seconds)
+            elif step - start[0] >= WINDOW_SAMPLES and seconds > start[1]:
+                speeds.append((step - start[0]) / (seconds - start[1]))
+                start = (step, seconds)
+    if not speeds and len(points) >= 2 and points[-1][1] > points[0][1] and points[-1][0] > points[0][0]:
+        speeds = [(points[-1][0] - points[0][0]) / (points[-1][1] - points[0][1])]
     if not speeds:
         return None
+    speeds.sort()
     return speeds[min(len(speeds) - 1, int(UNSHARED_QUANTILE * len(speeds)))]
 
 
