@@ -206,9 +206,9 @@ def reference_run(basis_path: str, updates: int) -> dict[str, float]:
             return True
 
     clock = Clock()
-    from stable_baselines3.common.logger import Logger
+    from sar.agents import silent_logger
 
-    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default makes an empty /tmp/SB3-* folder
+    model.set_logger(silent_logger())  # a bare SAC: SB3's default logger makes an empty /tmp/SB3-* folder
     model.learn(LEARNING_STARTS + updates, callback=clock)
     if len(marks) < 2:
         raise RuntimeError("fewer than two episodes after learning starts; raise --updates")
@@ -303,10 +303,7 @@ def buffer_rss(basis_path: str, agent: dict[str, Any], size: int = 1_000_000) ->
     for array in arrays.values():
         array.fill(0.5)
     buf.full = True
-    from stable_baselines3.common.logger import Logger
-
-    agent_.model.set_logger(Logger(folder=None, output_formats=[]))  # configure(None, ...) makes /tmp/SB3-*
-    agent_.model.train(gradient_steps=20, batch_size=BATCH)
+    agent_.model.train(gradient_steps=20, batch_size=BATCH)  # the logger train() needs: Agent.create's
     return {
         "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "buffer_mb": sum(a.nbytes for a in arrays.values()) / 2**20,

@@ -52,13 +52,14 @@ def export(src: Path, dest: Path, *, finished: bool = False) -> list[Path]:
 
 
 def main() -> None:
+    finished = "--finished" in sys.argv[1:]
     args = [a for a in sys.argv[1:] if a != "--finished"]
     if len(args) != 2 or any(a.startswith("-") for a in args):
         sys.exit(__doc__.split("\n\n")[1])
     src, dest = Path(args[0]), Path(args[1])
     if not src.is_dir():
         sys.exit(f"{src}: no such experiment folder (give e.g. runs/reorient/quick)")
-    copied = export(src, dest, finished="--finished" in sys.argv[1:])
+    copied = export(src, dest, finished=finished)
     print(f"copied {len(copied)} files to {dest}")
 
 

@@ -264,18 +264,23 @@ def policy_kwargs(config: AgentConfig) -> dict[str, Any]:
     }
 
 
+def silent_logger() -> Any:
+    """An SB3 logger that writes nothing. SB3's default (``configure(None, ...)``, which ``learn`` makes
+    when no logger was set) creates an empty ``SB3-<date>`` folder in the temporary directory each time."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
+
+
 def _prepare(model: Any, config: AgentConfig) -> None:
     """What a built or loaded model gets before it trains: bf16 products where asked for
     (:mod:`sar.precision`), no critic weight gradients in the actor's loss (:mod:`sar.frozen_critic`:
     the same numbers, fewer products), and a logger that writes nothing (``sar train`` gives it TensorBoard:
-    :func:`sar.callbacks.log_losses_to_tensorboard`). None is saved with the model, so all are applied on
-    every load. Without that logger, each ``model.learn`` call of SB3 makes an empty ``SB3-<date>`` folder in
-    the temporary directory: one per run, test and benchmark."""
-    from stable_baselines3.common.logger import Logger
-
+    :func:`sar.callbacks.log_losses_to_tensorboard`; :func:`silent_logger`). None is saved with the model,
+    so all are applied on every load."""
     from sar.frozen_critic import freeze_critic_in_actor_loss  # imports torch
 
-    model.set_logger(Logger(folder=None, output_formats=[]))
+    model.set_logger(silent_logger())
 
     if resolve_precision(config.precision, str(model.device)) is Precision.BF16:
         from sar.precision import use_bf16_matmuls

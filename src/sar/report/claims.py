@@ -535,8 +535,11 @@ def split_superseded(
             at = later.get(at)
         return False
 
-    earlier = [r for r in rows if replaced(r)]
-    return [r for r in rows if not replaced(r)], earlier
+    standing: list[ClaimRow] = []
+    earlier: list[ClaimRow] = []
+    for row in rows:
+        (earlier if replaced(row) else standing).append(row)
+    return standing, earlier
 
 
 def untested(rows: Sequence[ClaimRow]) -> list[Claim]:
