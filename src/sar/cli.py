@@ -49,6 +49,18 @@ def _echo(line: str = "") -> None:
 _THREADS_HELP = "torch CPU threads (default: torch's, one per core); 1 for each of several runs side by side"
 _ALGO_HELP = "learner: sac (the paper's), tqc, crossq or simba (sar.learners)"
 
+# Options that `sar train` and `sar play` share (each command keeps its own default).
+_NEnvs = Annotated[int, typer.Option(min=1)]
+_UpdatesPerStep = Annotated[float, typer.Option(help="gradient updates per sample")]
+_LearningStarts = Annotated[int, typer.Option(min=0)]
+_CheckpointEvery = Annotated[int, typer.Option(min=1, help="samples between checkpoints")]
+_AlgoOpt = Annotated[str, typer.Option(help=_ALGO_HELP)]
+_PRECISION_HELP = "matrix products: fp32, bf16 (faster on AMX CPUs, GPUs), or auto (bf16 where native)"
+_PrecisionOpt = Annotated[str, typer.Option(help=_PRECISION_HELP)]
+_EvalEvery = Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")]
+_EvalEpisodes = Annotated[int, typer.Option(min=1, help="episodes per evaluation")]
+_ThreadsOpt = Annotated[int | None, typer.Option(min=1, help=_THREADS_HELP)]
+
 
 @app.command()
 def collect(
@@ -267,21 +279,16 @@ def train(
     synergies: Annotated[Path | None, typer.Option(help="basis .npz for --method sar")] = None,
     phi: Annotated[float, typer.Option(help="weight of SAR for --method sar")] = 0.66,
     init_from: Annotated[Path | None, typer.Option(help="finished play run for --method curr")] = None,
-    n_envs: Annotated[int, typer.Option(min=1)] = 1,
-    updates_per_step: Annotated[float, typer.Option(help="gradient updates per sample")] = 1.0,
-    learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
-    checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
+    n_envs: _NEnvs = 1,
+    updates_per_step: _UpdatesPerStep = 1.0,
+    learning_starts: _LearningStarts = 3000,
+    checkpoint_every: _CheckpointEvery = 10_000,
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
-    algo: Annotated[str, typer.Option(help=_ALGO_HELP)] = "sac",
-    precision: Annotated[
-        str,
-        typer.Option(
-            help="matrix products: fp32, bf16 (faster on AMX CPUs, GPUs), or auto (bf16 where native)"
-        ),
-    ] = "fp32",
-    eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
-    eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,
-    threads: Annotated[int | None, typer.Option(min=1, help=_THREADS_HELP)] = None,
+    algo: _AlgoOpt = "sac",
+    precision: _PrecisionOpt = "fp32",
+    eval_every: _EvalEvery = 0,
+    eval_episodes: _EvalEpisodes = 20,
+    threads: _ThreadsOpt = None,
 ) -> None:
     """Train one run (SAC with the paper's settings); Ctrl-C checkpoints first, --resume continues."""
     from sar.train import TrainConfig
@@ -373,20 +380,15 @@ def play(
         ),
     ] = False,
     seed: Annotated[int, typer.Option()] = 0,
-    n_envs: Annotated[int, typer.Option(min=1)] = 1,
-    updates_per_step: Annotated[float, typer.Option(help="gradient updates per sample")] = 1.0,
-    learning_starts: Annotated[int, typer.Option(min=0)] = 3000,
-    checkpoint_every: Annotated[int, typer.Option(min=1, help="samples between checkpoints")] = 10_000,
-    algo: Annotated[str, typer.Option(help=_ALGO_HELP)] = "sac",
-    precision: Annotated[
-        str,
-        typer.Option(
-            help="matrix products: fp32, bf16 (faster on AMX CPUs, GPUs), or auto (bf16 where native)"
-        ),
-    ] = "fp32",
-    eval_every: Annotated[int, typer.Option(min=0, help="samples between evaluations (0: none)")] = 0,
-    eval_episodes: Annotated[int, typer.Option(min=1, help="episodes per evaluation")] = 20,
-    threads: Annotated[int | None, typer.Option(min=1, help=_THREADS_HELP)] = None,
+    n_envs: _NEnvs = 1,
+    updates_per_step: _UpdatesPerStep = 1.0,
+    learning_starts: _LearningStarts = 3000,
+    checkpoint_every: _CheckpointEvery = 10_000,
+    algo: _AlgoOpt = "sac",
+    precision: _PrecisionOpt = "fp32",
+    eval_every: _EvalEvery = 0,
+    eval_episodes: _EvalEpisodes = 20,
+    threads: _ThreadsOpt = None,
 ) -> None:
     """Train a play policy, record its activations and fit SAR from them (resumes an unfinished run)."""
     from sar.experiments.phases import fit_synergies_from_play
