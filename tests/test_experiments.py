@@ -6,6 +6,8 @@ import dataclasses
 import json
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -218,6 +220,61 @@ def test_a_phase_of_ones_own_needs_only_run(tmp_path):
     # with 2 jobs each worker writes to its phase's log.txt (a forkserver started earlier keeps its stderr)
     assert "FilePhase must say what it does: write run()" in (tmp_path / "bare" / "log.txt").read_text()
     assert [p.key for p in execute([Shout(made)], jobs=1, poll_s=0.05).skipped] == [made]
+
+
+@dataclasses.dataclass(frozen=True)
+class Refuses(FilePhase):
+    """A phase whose input is bad: it raises SarError, as sar's checks do."""
+
+    def run(self) -> None:
+        from sar.errors import SarError
+
+        raise SarError("basis.npz has 12 muscles, the env 39: fit it on this env")
+
+
+def test_a_phase_stopped_by_bad_input_fails_once_with_its_one_line_reason(tmp_path):
+    key = tmp_path / "bad" / "out"
+    outcome = execute([Refuses(key)], jobs=2, poll_s=0.05, retries=2)
+    assert [p.key for p in outcome.failed] == [key] and outcome.tries == {key: 1}  # would fail again
+    log = key.parent / "log.txt"
+    said = "basis.npz has 12 muscles, the env 39: fit it on this env"
+    assert outcome.details[key] == f"SarError: {said}; see {log}"
+    text = log.read_text()
+    assert f"sar: {said}" in text and "Traceback" not in text
+
+
+def test_phases_that_need_the_weights_of_an_exported_run_fail_before_a_worker_starts(tmp_path):
+    """A results folder rebuilt from exported files has finished runs without weights (done.json, no
+    final/): RL+Curr, the synergy fit and a new evaluation of such a run are refused up front, naming the fix,
+    and what depends on them is blocked."""
+    phases = plan(get_recipe("reorient"), "smoke", "curr", [0], tmp_path)
+    play = next(p for p in phases if isinstance(p, TrainPhase) and p.config.method is Method.PLAY)
+    curr = next(p for p in phases if isinstance(p, TrainPhase) and p.config.method is Method.CURR)
+    play.run_dir.mkdir(parents=True)
+    (play.run_dir / "done.json").write_text(json.dumps({"num_timesteps": play.config.steps}))
+    outcome = execute(phases, jobs=1, poll_s=0.05)
+    assert [p.key for p in outcome.skipped] == [play.key] and [p.key for p in outcome.failed] == [curr.key]
+    assert [type(p) for p in outcome.blocked] == [EvalPhase]
+    reason = outcome.details[curr.key]
+    assert str(play.run_dir) in reason and "RL+Curr continues it" in reason
+    assert f"delete {play.run_dir / 'done.json'}" in reason
+    assert not read_attempts(curr)  # no worker was started for it
+    fit = SynergyPhase(play.run_dir, tmp_path / "syn", "myoHandReorient8-v0", 5, 10, None, 0)
+    assert "recorded from it" in (fit.cannot_start() or "")
+    assert "a new env" in (EvalPhase(play.run_dir, ("myoHandReorientID-v0",), 5, 0).cannot_start() or "")
+    (play.run_dir / "final").mkdir()  # its weights are back (a run trained here): nothing to refuse
+    assert curr.cannot_start() is None and fit.cannot_start() is None
+    done = subprocess.run(  # the plan printed by `sar run --dry-run` says it before anything runs
+        [sys.executable, "-m", "sar.cli", "run", "reorient", "--preset", "smoke", "--methods", "curr",
+         "--out", str(tmp_path), "--dry-run"], capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0 and "cannot start" not in done.stdout, done.stderr[-2000:]
+    (play.run_dir / "final").rmdir()
+    done = subprocess.run(
+        [sys.executable, "-m", "sar.cli", "run", "reorient", "--preset", "smoke", "--methods", "curr",
+         "--out", str(tmp_path), "--dry-run"], capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.stdout.count("cannot start: ") == 1 and "RL+Curr continues it" in done.stdout, done.stdout
 
 
 def test_a_killed_worker_is_retried_up_to_the_limit(tmp_path):

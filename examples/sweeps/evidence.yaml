@@ -19,7 +19,14 @@ runs:
     seeds: [0]
     methods: [sar, e2e, curr]
     transfer: false
-  # 2. MyoHand at quick, three seeds: Reorient100, zero-shot ID / OOD / real objects, few-shot real objects
+  # 2. MyoHand at quick, three seeds: Reorient100, zero-shot ID / OOD / real objects, few-shot real objects.
+  # RL+Curr first: it continues the play run's weights and replay buffer, which exist only in the results
+  # folder (exports keep no weights), so it runs while they are there (added 2026-12-17, mid-item: the same
+  # runs, in another order)
+  - experiment: reorient
+    preset: quick
+    seeds: [0, 1, 2]
+    methods: [curr]
   - experiment: reorient
     preset: quick
     seeds: [0, 1, 2]

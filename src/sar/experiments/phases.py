@@ -21,6 +21,21 @@ if TYPE_CHECKING:
     from sar.synergies import SynergyBasis
 
 
+def weights_gone(run_dir: Path, why: str) -> str | None:
+    """Why a phase that uses the final policy of the finished run in ``run_dir`` cannot start, or None.
+    A results folder rebuilt from exported files (``examples/export_results.py``: small files, no weights)
+    has the run's done.json without its ``final/``, so the run counts as finished and nothing would train
+    it again, while the phase that needs its weights could only fail, once per retry."""
+    from sar.rundir import exported
+
+    if not exported(Path(run_dir)):
+        return None
+    return (
+        f"{run_dir} is finished but its weights are not here (exported results keep none), and {why}; "
+        f"delete {Path(run_dir) / 'done.json'} to train it again (what was made from it stays as it is)"
+    )
+
+
 @dataclass(frozen=True)
 class TrainPhase:
     """One training run (:func:`sar.train.train`) in ``run_dir``; resumed if it was started before."""
@@ -63,6 +78,12 @@ class TrainPhase:
             return int(float(self._last_row().get("step", 0)))
         except ValueError:
             return 0
+
+    def cannot_start(self) -> str | None:
+        """RL+Curr continues its play run's final policy and replay buffer: see :func:`weights_gone`."""
+        if self.config.method is not Method.CURR:
+            return None
+        return weights_gone(Path(self.config.init_from), "RL+Curr continues it")  # type: ignore[arg-type]
 
     def describe(self) -> str:
         c = self.config
@@ -117,6 +138,10 @@ class SynergyPhase:
 
     def steps_done(self) -> int:
         return 0
+
+    def cannot_start(self) -> str | None:
+        """The activations are recorded from the play run's final policy: see :func:`weights_gone`."""
+        return weights_gone(Path(self.play_dir), "the synergies are recorded from it")
 
     def describe(self) -> str:
         mode = "deterministic" if self.deterministic else "stochastic"
@@ -257,6 +282,10 @@ class EvalPhase:
 
     def steps_done(self) -> int:
         return 0
+
+    def cannot_start(self) -> str | None:
+        """An env not yet scored needs the run's final policy: see :func:`weights_gone`."""
+        return weights_gone(Path(self.run_dir), "evaluating it on a new env needs it")
 
     def describe(self) -> str:
         at = "" if self.phi is None else f" at phi {self.phi:g}"

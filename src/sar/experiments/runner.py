@@ -17,11 +17,13 @@ import multiprocessing.connection
 import os
 import select
 import signal
+import sys
 import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from sar.errors import SarError
 from sar.experiments.phases import Phase
 from sar.experiments.scheduler import Ended, Ending, Outcome, read_attempts, run_attempt, schedule
 
@@ -30,6 +32,8 @@ FORKSERVER_LOST = 255
 """What multiprocessing reports for a forked worker whose forkserver died (the status pipe ended)."""
 BUSY_EXIT = 75
 """A worker whose phase another live process holds (EX_TEMPFAIL); its attempts.jsonl says so too."""
+USER_ERROR_EXIT = 2
+"""A worker whose phase stopped on a :class:`sar.errors.SarError` (what the CLI exits with for bad input)."""
 
 
 def _die_with(submitter: int | None) -> None:
@@ -122,6 +126,9 @@ def _worker(
         ending = run_attempt(phase, attempt, threads=threads, cores=cores, log_path=log_path)
     except KeyboardInterrupt:  # Ctrl-C reached the worker before its phase started
         ending = Ending.INTERRUPTED
+    except SarError as exc:  # bad input, said in one line (its attempt's record has it too), not a traceback
+        print(f"sar: {exc}", file=sys.stderr)
+        raise SystemExit(USER_ERROR_EXIT) from None
     if ending is Ending.INTERRUPTED:
         raise SystemExit(INTERRUPTED_EXIT)
     if ending is Ending.BUSY:
@@ -204,6 +211,9 @@ class LocalBackend:
             return Ending.CRASHED, f"worker killed by {signal.Signals(-code).name}"
         if code == FORKSERVER_LOST:
             return Ending.CRASHED, "its forkserver was killed (the worker checkpoints and stops)"
+        record = _end_record(phase, attempt)  # what the phase raised, if it got as far as recording it
+        if record.get("ending") == Ending.FAILED.value and record.get("detail"):
+            return Ending.FAILED, f"{record['detail']}{where}"
         return Ending.FAILED, f"exit {code}{where}"
 
     def running(self) -> list[Phase]:

@@ -275,6 +275,13 @@ class Outcome:
         return "waiting" if phase.key in self.waiting else "pending"
 
 
+def cannot_start(phase: Phase) -> str | None:
+    """Why ``phase`` cannot start although its needs are finished (a phase that has a ``cannot_start``
+    says: a run whose weights it uses is finished but its weights are gone), or None."""
+    check = getattr(phase, "cannot_start", None)
+    return check() if check is not None else None
+
+
 def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | None = None) -> list[Phase]:
     """``phases`` in the order a free slot should take them when several are ready: bookkeeping phases
     (no samples of their own: synergy fits, evaluations) first, being short and what others wait on or
@@ -400,6 +407,15 @@ def schedule(
                     failed_keys.add(phase.key)
                     continue
                 if all(n in finished for n in needs):
+                    reason = cannot_start(phase)
+                    if reason:  # it could only fail: said now, once, and its dependents blocked
+                        pending.remove(phase)
+                        failed_keys.add(phase.key)
+                        outcome.failed.append(phase)
+                        outcome.details[phase.key] = reason
+                        tqdm.write(f"FAILED {label(phase)}: {reason}", file=sys.stderr)
+                        notify("failed", phase)
+                        continue
                     if time.monotonic() < not_before.get(phase.key, 0.0):
                         continue  # its worker found it busy a moment ago
                     if _held_elsewhere(phase):  # its lock is taken: leave it until it is free

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
-from sar.experiments.scheduler import Outcome, read_attempts, schedule
+from sar.experiments.scheduler import Outcome, cannot_start, read_attempts, schedule
 from sar.files import read_table
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
@@ -177,6 +177,8 @@ class Sweep:
             if res.prefer:
                 ask += f", on Ray preferring {prefer_text(res.prefer)}"
             lines.append(f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()} [{ask}]{after}")
+            if not phase.done() and (reason := cannot_start(phase)):
+                lines.append(f"           cannot start: {reason}")
         return lines
 
     def table(self, outcome: Outcome | None) -> list[str]:
