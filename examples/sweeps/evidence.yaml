@@ -31,7 +31,13 @@ runs:
     preset: quick
     seeds: [0, 1, 2]
     methods: [sar, e2e, curr]
-  # 3. the paper's sample budgets with the quick agent (a quarter of the paper's updates per sample)
+  # 3. the paper's sample budgets with the quick agent (a quarter of the paper's updates per sample);
+  # RL+Curr right after play, as in item 2
+  - experiment: reorient
+    preset: paper-samples
+    seeds: [0]
+    methods: [curr]
+    transfer: false
   - experiment: reorient
     preset: paper-samples
     seeds: [0]
