@@ -187,7 +187,8 @@ class Sweep:
         for phase in self.phases:
             status = outcome.status(phase) if outcome else ("already done" if phase.done() else "pending")
             tries = str(outcome.tries.get(phase.key, 0)) if outcome else "0"
-            where = str(phase.log_path) if status in ("FAILED",) else str(phase.key)
+            failed_in_a_worker = status == "FAILED" and Path(phase.log_path).is_file()  # else refused first
+            where = str(phase.log_path) if failed_in_a_worker else str(phase.key)
             rows.append((status, tries, self.label(phase), where))
         widths = [max(len(r[i]) for r in rows) for i in range(3)]
         return ["  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True)) + "  " + r[3] for r in rows]
