@@ -126,3 +126,20 @@ def test_report_opens_in_a_browser_without_errors(quick_report, tmp_path):
     assert all(i["w"] > 0 and i["h"] > 0 for i in seen["images"]), seen["images"]
     assert len(seen["videos"]) == 2 + 2 + 2 + 4  # e0: humanoid, e2: real objects, e3-e4: Shadow Hand
     assert all(v["ready"] >= 1 and not v["error"] for v in seen["videos"]), seen["videos"]
+
+
+def test_a_figure_saved_again_from_the_same_data_is_the_same_bytes(tmp_path):
+    """A remade report changes only the figures whose data changed: no date in the SVG, no random ids."""
+    from sar.report.figures import pyplot, save_figure
+
+    def draw(path):
+        fig, ax = pyplot().subplots()
+        ax.plot([0, 1, 2], [0.1, 0.4, 0.3], label="SAR-RL")
+        ax.fill_between([0, 1, 2], [0.0, 0.3, 0.2], [0.2, 0.5, 0.4], alpha=0.3)  # a band: clipped paths
+        ax.legend()
+        return save_figure(fig, path)
+
+    first, second = draw(tmp_path / "a" / "fig.png"), draw(tmp_path / "b" / "fig.png")
+    assert first.read_bytes() == second.read_bytes()
+    svg = first.with_suffix(".svg").read_bytes()
+    assert svg == second.with_suffix(".svg").read_bytes() and b"<dc:date>" not in svg

@@ -49,16 +49,19 @@ def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
+    matplotlib.rcParams["svg.hashsalt"] = "sar"  # the same ids in each SVG made of the same data
     import matplotlib.pyplot as plt
 
     return plt
 
 
 def save_figure(fig: Any, path: Path) -> Path:
+    """PNG and SVG, both the same bytes when made again from the same runs (no date in the SVG, fixed ids),
+    so a remade report changes only the figures whose data changed."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    fig.savefig(path.with_suffix(".svg"))
+    fig.savefig(path.with_suffix(".svg"), metadata={"Date": None})
     pyplot().close(fig)
     return path
 
