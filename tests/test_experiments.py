@@ -264,16 +264,17 @@ def test_phases_that_need_the_weights_of_an_exported_run_fail_before_a_worker_st
     assert "a new env" in (EvalPhase(play.run_dir, ("myoHandReorientID-v0",), 5, 0).cannot_start() or "")
     (play.run_dir / "final").mkdir()  # its weights are back (a run trained here): nothing to refuse
     assert curr.cannot_start() is None and fit.cannot_start() is None
-    done = subprocess.run(  # the plan printed by `sar run --dry-run` says it before anything runs
-        [sys.executable, "-m", "sar.cli", "run", "reorient", "--preset", "smoke", "--methods", "curr",
-         "--out", str(tmp_path), "--dry-run"], capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+
+    def dry_run() -> subprocess.CompletedProcess:  # the plan `sar run` prints before anything runs
+        return subprocess.run(
+            [sys.executable, "-m", "sar.cli", "run", "reorient", "--preset", "smoke", "--methods", "curr",
+             "--out", str(tmp_path), "--dry-run"], capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+
+    done = dry_run()
     assert done.returncode == 0 and "cannot start" not in done.stdout, done.stderr[-2000:]
     (play.run_dir / "final").rmdir()
-    done = subprocess.run(
-        [sys.executable, "-m", "sar.cli", "run", "reorient", "--preset", "smoke", "--methods", "curr",
-         "--out", str(tmp_path), "--dry-run"], capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+    done = dry_run()
     assert done.stdout.count("cannot start: ") == 1 and "RL+Curr continues it" in done.stdout, done.stdout
 
 

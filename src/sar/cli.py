@@ -507,7 +507,7 @@ def run(
     from sar.experiments.ablations import ABLATIONS, plan_ablation
     from sar.experiments.phases import TrainPhase
     from sar.experiments.runner import execute
-    from sar.experiments.scheduler import cannot_start
+    from sar.experiments.scheduler import cannot_start_line
     from sar.report.summary import (
         format_table,
         headline_metric,
@@ -540,8 +540,8 @@ def run(
         started = isinstance(phase, TrainPhase) and (phase.key / "config.yaml").exists()
         state = "done" if phase.done() else ("resume" if started else "todo")
         _echo(f"  [{state:6s}] {phase.key.relative_to(root)}: {phase.describe()}")
-        if state != "done" and (reason := cannot_start(phase)):
-            _echo(f"           cannot start: {reason}")
+        if note := cannot_start_line(phase):
+            _echo(note)
     if dry_run:
         return
     record_experiment(root, experiment, recipe.name, preset, methods, seed_list, _command())

@@ -282,6 +282,13 @@ def cannot_start(phase: Phase) -> str | None:
     return check() if check is not None else None
 
 
+def cannot_start_line(phase: Phase) -> str | None:
+    """The line a printed plan (``sar run``, ``sar sweep``, ``--dry-run``) puts under an unfinished phase
+    that :func:`cannot_start`, or None."""
+    reason = None if phase.done() else cannot_start(phase)
+    return f"           cannot start: {reason}" if reason else None
+
+
 def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | None = None) -> list[Phase]:
     """``phases`` in the order a free slot should take them when several are ready: bookkeeping phases
     (no samples of their own: synergy fits, evaluations) first, being short and what others wait on or

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
-from sar.experiments.scheduler import Outcome, cannot_start, read_attempts, schedule
+from sar.experiments.scheduler import Outcome, cannot_start_line, read_attempts, schedule
 from sar.files import read_table
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
@@ -177,8 +177,8 @@ class Sweep:
             if res.prefer:
                 ask += f", on Ray preferring {prefer_text(res.prefer)}"
             lines.append(f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()} [{ask}]{after}")
-            if not phase.done() and (reason := cannot_start(phase)):
-                lines.append(f"           cannot start: {reason}")
+            if note := cannot_start_line(phase):
+                lines.append(note)
         return lines
 
     def table(self, outcome: Outcome | None) -> list[str]:
@@ -187,8 +187,8 @@ class Sweep:
         for phase in self.phases:
             status = outcome.status(phase) if outcome else ("already done" if phase.done() else "pending")
             tries = str(outcome.tries.get(phase.key, 0)) if outcome else "0"
-            failed_in_a_worker = status == "FAILED" and Path(phase.log_path).is_file()  # else refused first
-            where = str(phase.log_path) if failed_in_a_worker else str(phase.key)
+            attempted = bool(outcome and outcome.tries.get(phase.key))  # one refused up front was not
+            where = str(phase.log_path) if status == "FAILED" and attempted else str(phase.key)
             rows.append((status, tries, self.label(phase), where))
         widths = [max(len(r[i]) for r in rows) for i in range(3)]
         return ["  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True)) + "  " + r[3] for r in rows]
