@@ -125,14 +125,36 @@ def test_video_poses_and_report_of_the_smoke_run(smoke_run, tmp_path):
     assert len(seen["videos"]) == 1 and seen["videos"][0]["ready"] >= 1 and not seen["videos"][0]["error"]
 
 
+ABLATIONS_SWEEP = """\
+name: ablations
+preset: smoke
+seeds: [0]
+runs:
+  - experiment: reorient-phi-posthoc
+    phi: [0.2, 1.0]
+  - experiment: reorient-first-last
+  - experiment: reorient-random
+  - experiment: reorient-phi
+    phi: [0.2, 1.0]
+"""
+"""The other four ablations as one sweep, two phi values each: the same code paths as ``sar run`` of each
+at its six default values, in half the time (one plan, both cores busy to the end)."""
+
+
 def test_ablations_reuse_the_smoke_run_and_appear_in_the_report(smoke_run, tmp_path):
     root, _ = smoke_run
     out = root.parent.parent
-    for name in ("reorient-phi-posthoc", "reorient-first-last", "reorient-random", "reorient-decoding",
-                 "reorient-phi"):  # fmt: skip
-        done = _sar("run", name, "--preset", "smoke", "--out", str(out), "--jobs", "2")
-        assert done.returncode == 0, done.stderr[-3000:]
-        assert " 0 failed, 0 blocked" in done.stdout and "already done" in done.stdout  # play etc. reused
+    done = _sar("run", "reorient-decoding", "--preset", "smoke", "--out", str(out), "--jobs", "2")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert " 0 failed, 0 blocked" in done.stdout and "already done" in done.stdout  # play etc. reused
+    spec = tmp_path / "ablations.yaml"
+    spec.write_text(ABLATIONS_SWEEP)
+    done = _sar("sweep", str(spec), "--out", str(out), "--jobs", "2")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert " 0 failed, 0 blocked" in done.stdout
+    status = json.loads((out / "sweeps" / "ablations" / "status.json").read_text())["phases"]
+    reused = {p["phase"] for p in status if p["status"] == "already done"}
+    assert {"reorient/smoke/seed0/play", "reorient/smoke/seed0/sar"} <= reused  # the smoke run's
     seed = root / "seed0"
     posthoc = json.loads((seed / "sar" / "eval" / "phi-0.2" / "myoHandReorientOOD-v0.json").read_text())
     assert posthoc["env_id"] == "myoHandReorientOOD-v0" and len(posthoc["episodes"]) == 3
@@ -143,9 +165,9 @@ def test_ablations_reuse_the_smoke_run_and_appear_in_the_report(smoke_run, tmp_p
     assert set(recorded["ablations"]) == {"reorient-phi-posthoc", "reorient-first-last", "reorient-random",
                                           "reorient-decoding", "reorient-phi"}  # fmt: skip
     assert recorded["command"].startswith("sar run reorient --preset smoke")  # the recipe's own, kept
-    with (root / "summary-reorient-phi.csv").open() as f:  # the last ablation's table
+    with (root / "summary-reorient-phi.csv").open() as f:  # written by the sweep as by sar run
         variants = {r["variant"] for r in csv.DictReader(f)}
-    assert variants == {"", "phi/phi-0", "phi/phi-0.2", "phi/phi-0.4", "phi/phi-0.8", "phi/phi-1"}
+    assert variants == {"", "phi/phi-0.2", "phi/phi-1"}
     with (root / "summary.csv").open() as f:  # the experiment's own table is left as it was
         assert {r["method"] for r in csv.DictReader(f)} == {"sar", "e2e", "curr"}
     done = _sar("report", str(out), "-o", str(tmp_path / "report"), timeout=300)
