@@ -51,3 +51,45 @@ def test_probability_of_improvement_counts_pairs():
     assert (always.value, always.lo, always.hi) == (1.0, 1.0, 1.0)
     with pytest.raises(ValueError, match="same tasks"):
         probability_of_improvement(np.ones((2, 2)), np.ones((2, 3)))
+
+
+def test_the_fast_aggregates_give_rliables_floats_exactly():
+    """The report's bootstraps call these 2,000 times per interval in place of rliable's (sar.report.stats):
+    the same float for every shape, with ties, equal columns, and NaN."""
+    from rliable import metrics
+
+    from sar.report.stats import aggregate_iqm, improvement_probability
+
+    rng = np.random.default_rng(0)
+    for trial in range(300):
+        runs_x, runs_y, tasks = rng.integers(1, 7), rng.integers(1, 7), rng.integers(1, 5)
+        levels = rng.integers(2, 6)  # few distinct values: many ties
+        x = rng.integers(0, levels, (runs_x, tasks)) / levels if trial % 2 else rng.random((runs_x, tasks))
+        y = rng.integers(0, levels, (runs_y, tasks)) / levels if trial % 2 else rng.random((runs_y, tasks))
+        if trial % 7 == 0:
+            y = x.copy()  # rliable's equal-columns branch
+        if trial % 11 == 0:
+            x[0, 0] = np.nan
+        want_p, got_p = metrics.probability_of_improvement(x, y), improvement_probability(x, y)
+        want_q, got_q = metrics.aggregate_iqm(x), aggregate_iqm(x)
+        assert (np.isnan(want_p) and np.isnan(got_p)) or want_p == got_p, (x, y)
+        assert (np.isnan(want_q) and np.isnan(got_q)) or want_q == got_q, x
+
+
+def test_bootstrap_intervals_are_the_same_on_every_call_and_leave_numpys_global_generator_alone():
+    """rliable's IQM bootstrap draws from np.random's global generator (sar.report.stats): unseeded, three
+    seeds' interval moved between two calls of one report."""
+    scores = {
+        "e2e": np.array([[0.498, 0.52, 0.50, 0.27], [0.526, 0.528, 0.528, 0.28], [0.44, 0.452, 0.402, 0.288]])
+    }
+    first = iqm(scores)
+    np.random.seed(123)  # noqa: NPY002 (the global generator is what is tested)
+    expected_next = np.random.random()  # noqa: NPY002
+    np.random.seed(123)  # noqa: NPY002 (the global generator is what is tested)
+    again = iqm(scores)
+    assert np.random.random() == expected_next  # noqa: NPY002 (the caller's stream, untouched)
+    assert first == again and first["e2e"].lo < first["e2e"].value < first["e2e"].hi
+    other = np.array([[0.3, 0.2, 0.25, 0.1], [0.35, 0.3, 0.2, 0.15]])
+    assert probability_of_improvement(scores["e2e"], other) == probability_of_improvement(
+        scores["e2e"], other
+    )

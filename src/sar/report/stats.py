@@ -92,10 +92,8 @@ def iqm(scores: Mapping[str, np.ndarray], *, reps: int = REPS, seed: int = 0) ->
 
     ``scores[method]`` has shape (runs, tasks): one row per seed, one column per evaluation env.
     """
-    from rliable import metrics
-
     data = {m: np.asarray(s, dtype=float).reshape(len(s), -1) for m, s in scores.items()}
-    points, intervals = _interval_estimates(data, lambda x: np.array([metrics.aggregate_iqm(x)]), reps, seed)
+    points, intervals = _interval_estimates(data, lambda x: np.array([aggregate_iqm(x)]), reps, seed)
     return {
         m: Estimate(float(points[m][0]), float(intervals[m][0, 0]), float(intervals[m][1, 0]), len(data[m]))
         for m in data
@@ -105,29 +103,64 @@ def iqm(scores: Mapping[str, np.ndarray], *, reps: int = REPS, seed: int = 0) ->
 def probability_of_improvement(x: np.ndarray, y: np.ndarray, *, reps: int = REPS, seed: int = 0) -> Estimate:
     """P(X > Y) + P(X = Y)/2 for a random run of X against one of Y, averaged over tasks (rliable), with a
     stratified bootstrap interval. ``x`` and ``y`` have shape (runs, tasks)."""
-    from rliable import metrics
-
     a, b = (np.asarray(v, dtype=float) for v in (x, y))
     a, b = a.reshape(len(a), -1), b.reshape(len(b), -1)
     if a.shape[1] != b.shape[1]:
         raise ValueError(f"x and y must have the same tasks (columns); got {a.shape[1]} and {b.shape[1]}")
-    points, intervals = _interval_estimates({"pair": [a, b]}, metrics.probability_of_improvement, reps, seed)
+    points, intervals = _interval_estimates({"pair": [a, b]}, improvement_probability, reps, seed)
     point = float(np.asarray(points["pair"]).ravel()[0])
     lo, hi = (float(v) for v in np.asarray(intervals["pair"]).ravel()[:2])
     return Estimate(point, lo, hi, min(len(a), len(b)))
 
 
+def aggregate_iqm(scores: np.ndarray) -> float:
+    """rliable's ``metrics.aggregate_iqm`` (scipy's 25% ``trim_mean`` over all runs and tasks), the same
+    operations without scipy's argument handling: that handling was most of the time of a bootstrap, which
+    calls this once per replicate (2,000 per interval)."""
+    a = np.asarray(scores, dtype=float).ravel()
+    if a.size == 0 or np.isnan(a).any():  # scipy's empty input and its nan_policy "propagate"
+        return float("nan")
+    low = int(0.25 * a.size)
+    high = a.size - low
+    return float(np.mean(np.partition(a, (low, high - 1))[low:high]))
+
+
+def improvement_probability(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """rliable's ``metrics.probability_of_improvement``: per task, the Mann-Whitney U of X over Y divided by
+    the number of pairs (= P(X > Y) + P(X = Y)/2, 0.5 where the two columns are equal), averaged over tasks;
+    counted over all pairs at once instead of one ``scipy.stats.mannwhitneyu`` call per task. The counts
+    are integers and U is a multiple of 0.5, so the result is the same float; the report's bootstraps spent
+    three fifths of their time in scipy's per-call overhead (docs/performance.md)."""
+    x, y = np.asarray(scores_x, dtype=float), np.asarray(scores_y, dtype=float)
+    above = (x[:, None, :] > y[None, :, :]).sum(axis=(0, 1))
+    tied = (x[:, None, :] == y[None, :, :]).sum(axis=(0, 1))
+    per_task = (above + 0.5 * tied) / (len(x) * len(y))
+    per_task[np.isnan(x).any(axis=0) | np.isnan(y).any(axis=0)] = np.nan  # as scipy's nan_policy propagate
+    return float(np.mean(per_task))
+
+
 def _interval_estimates(data: Any, func: Any, reps: int, seed: int) -> tuple[dict, dict]:
-    """rliable's stratified bootstrap, reproducible for ``seed``."""
+    """rliable's stratified bootstrap, reproducible for ``seed``.
+
+    rliable 1.2's ``StratifiedBootstrap.update_indices`` (the IQM's bootstrap over runs) draws from numpy's
+    global generator (``np.random.choice``), not from the ``random_state`` it is given, so its intervals
+    changed from one call to the next; the global generator is seeded here for the call and put back as it
+    was. (``StratifiedIndependentBootstrap``, the probability of improvement's, uses ``random_state``.)
+    """
     from rliable import library as rly
 
-    with warnings.catch_warnings():
-        # rliable 1.2 hands arch a RandomState through the keyword arch deprecates; the draws are the same
-        warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-        return rly.get_interval_estimates(
-            data,
-            func,
-            reps=reps,
-            confidence_interval_size=CONFIDENCE,
-            random_state=np.random.RandomState(seed),
-        )
+    saved = np.random.get_state()  # noqa: NPY002 (rliable draws from the legacy global generator)
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        with warnings.catch_warnings():
+            # rliable 1.2 hands arch a RandomState through the keyword arch deprecates; the draws are the same
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            return rly.get_interval_estimates(
+                data,
+                func,
+                reps=reps,
+                confidence_interval_size=CONFIDENCE,
+                random_state=np.random.RandomState(seed),
+            )
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
