@@ -17,6 +17,7 @@ from sar.errors import RunInterrupted
 from sar.experiments.phases import FilePhase
 from sar.experiments.runner import HEAVY, LocalBackend
 from sar.experiments.scheduler import read_attempts, schedule
+from sar.files import write_text_atomically
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,12 +49,13 @@ class WaitPhase(ProbePhase):
 
     def run(self) -> None:
         def stop(signum, frame):
-            (self.key.parent / "terminated").write_text("SIGTERM")
+            write_text_atomically(self.key.parent / "terminated", "SIGTERM")
             raise RunInterrupted("checkpointed")  # as a training run does
 
         signal.signal(signal.SIGTERM, stop)
         self.key.parent.mkdir(parents=True, exist_ok=True)
-        (self.key.parent / "started").write_text(str(os.getpid()))
+        # atomically: the test reads the file as soon as it exists (an empty read failed it once)
+        write_text_atomically(self.key.parent / "started", str(os.getpid()))
         while True:
             time.sleep(0.05)
 
