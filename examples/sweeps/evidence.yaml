@@ -27,6 +27,13 @@ runs:
     preset: quick
     seeds: [0, 1, 2]
     methods: [curr]
+  # then SAR-RL, which completes a seed's three methods and so its claims rows; the few-shot real-object
+  # runs after it (added 2026-12-17, mid-item: the same runs, in another order)
+  - experiment: reorient
+    preset: quick
+    seeds: [0, 1, 2]
+    methods: [sar]
+    transfer: false
   - experiment: reorient
     preset: quick
     seeds: [0, 1, 2]
