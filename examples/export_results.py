@@ -7,12 +7,12 @@ training it, or was stopped) is left out with everything under it, so that an ex
 campaign runs holds only its finished phases.
 
 Keeps each run's config.yaml, metrics.csv, evals.csv (evaluations during training), contributions.csv
-(SAR-RL's synergy shares), done.json and eval/*.json (checkpoint evaluations included), the
-synergy phase's fit.json, synergies.npz (a few kB) and activations.npz (the kept frames the synergies were
-fitted on, float32: ~1.5 MB for 10k frames of the hand; the random and first/last ablations derive their
-bases from it, so a results folder seeded from an export can still run them), a derived basis's
-basis.json, and the experiment's summary.csv and experiment.json (the command that made it). Model
-weights, replay buffers and TensorBoard logs stay where they are.
+(SAR-RL's synergy shares), done.json, sessions.jsonl (the software and machine of each start and resume) and
+eval/*.json (checkpoint evaluations included), the synergy phase's fit.json, synergies.npz (a few kB) and
+activations.npz (the kept frames the synergies were fitted on, float32: ~1.5 MB for 10k frames of the hand;
+the random and first/last ablations derive their bases from it, so a results folder seeded from an export
+can still run them), a derived basis's basis.json, and the experiment's summary.csv and experiment.json (the
+command that made it). Model weights, replay buffers and TensorBoard logs stay where they are.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from sar.files import walk_results
 
 KEEP = (
     "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
-    "activations.npz", "basis.json", "summary.csv", "experiment.json", "eval/*.json",
+    "activations.npz", "basis.json", "summary.csv", "experiment.json", "eval/*.json", "sessions.jsonl",
 )  # fmt: skip
 
 

@@ -84,6 +84,26 @@ def test_precision_is_resolved_once_recorded_and_kept_on_resume(tmp_path, monkey
     with pytest.raises(ValueError, match="differs from the given config"):
         train(replace(config, agent=replace(TINY, precision="fp32")), run, resume=True)
 
+    # each start and resume recorded its stack and machine (a run may span machines); done.json the last
+    from importlib.metadata import version
+
+    from sar.provenance import read_sessions
+
+    sessions = read_sessions(run)
+    assert [s["from_step"] for s in sessions] == [0, 300]
+    for s in sessions:
+        assert s["software"]["mujoco"] == version("mujoco") and s["software"]["torch"] == version("torch")
+        assert s["machine"]["cores"] >= 1 and s["machine"]["cpu"]
+    done = json.loads((run / "done.json").read_text())
+    assert done["software"] == sessions[-1]["software"]
+    assert done["machine"]["cpu"] == sessions[-1]["machine"]["cpu"]
+    # a start from scratch in the same folder (its first attempt died before a checkpoint) starts them anew
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / "sessions.jsonl").write_text('{"from_step": 0, "software": {}, "machine": {}}\n')
+    train(replace(config, steps=100), fresh)
+    assert [s["from_step"] for s in read_sessions(fresh)] == [0] and read_sessions(fresh)[0]["software"]
+
 
 @pytest.mark.myosuite
 @pytest.mark.slow

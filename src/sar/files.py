@@ -39,6 +39,20 @@ def read_json(path: Path) -> Any:
     return json.loads(Path(path).read_text())
 
 
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The records of a JSON-lines log, oldest first; [] when there is none. A line cut short by a process
+    killed while writing it is skipped."""
+    if not Path(path).is_file():
+        return []
+    records = []
+    for line in Path(path).read_text().splitlines():
+        try:
+            records.append(json.loads(line))
+        except ValueError:
+            continue
+    return records
+
+
 def read_table(path: Path) -> list[dict[str, str]]:
     """The rows of a CSV table (metrics.csv, evals.csv, ...) as dicts; ``[]`` when the file does not exist.
 

@@ -40,6 +40,7 @@ from sar.envs import make_env
 from sar.errors import RunInterrupted, SarError
 from sar.files import write_json_atomically
 from sar.origin import stamp as stamp_origin
+from sar.provenance import SESSIONS_FILE, machine, record_session, software
 from sar.runconfig import BOOKKEEPING, Method, TrainConfig
 from sar.rundir import (
     KEPT_BASIS,
@@ -235,7 +236,9 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
         drop_records_after(run_dir, checkpoint_step(run_dir))  # type: ignore[arg-type]
     else:
         discard_records(run_dir)
+        (run_dir / SESSIONS_FILE).unlink(missing_ok=True)  # sessions of a policy that no longer exists
     agent, _ = start_agent(config, run_dir, basis, resuming)
+    record_session(run_dir, int(agent.model.num_timesteps) if resuming else 0)
     venv, cfg = agent.model.get_env(), config.agent
     log_losses_to_tensorboard(agent, run_dir)
     clock = Clock.resumed(run_dir) if resume else Clock()
@@ -262,6 +265,8 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
         "precision": cfg.precision.value,
         "precision_source": config.precision_source,
         "device": str(agent.model.device),
+        "software": software(),  # the finishing session's; every session's are in sessions.jsonl
+        "machine": machine(),
     }
     write_json_atomically(run_dir / "done.json", done)
     prune_finished(run_dir)  # older checkpoints were there to resume from; a finished run keeps the newest

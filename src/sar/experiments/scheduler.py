@@ -30,6 +30,7 @@ from tqdm.auto import tqdm
 
 from sar.errors import RunBusy, RunInterrupted
 from sar.experiments.phases import Phase, TrainPhase
+from sar.files import read_jsonl
 from sar.rundir import checkpoint_step
 
 
@@ -86,16 +87,7 @@ def attempts_path(phase: Phase) -> Path:
 
 
 def read_attempts(phase: Phase) -> list[dict[str, Any]]:
-    path = attempts_path(phase)
-    if not path.is_file():
-        return []
-    records = []
-    for line in path.read_text().splitlines():
-        try:
-            records.append(json.loads(line))
-        except ValueError:  # a line cut short by a worker killed while writing it
-            continue
-    return records
+    return read_jsonl(attempts_path(phase))
 
 
 def _record(phase: Phase, entry: dict[str, Any]) -> None:

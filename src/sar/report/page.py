@@ -16,6 +16,7 @@ import jinja2
 
 from sar import __version__
 from sar.files import find_in_results
+from sar.provenance import describe, read_sessions
 from sar.report.ablations import ablation_figures
 from sar.report.claims import EARLIER, RULE, claims_table, page_rows, split_superseded, untested
 from sar.report.collect import Experiment, find_experiments
@@ -101,8 +102,12 @@ def _videos(e: Experiment, out: Path, index: int) -> list[dict[str, str]]:
 def _run_summary(run: Any) -> str:
     state = "finished" if run.done else "not finished"
     evals = ", ".join(f"{task_for_env(k).name} {v.headline():.3f}" for k, v in run.evals.items())
-    return f"{LABELS.get(run.method, run.method)}, seed {run.seed}, {run.config.steps:,} samples, {state}" + (
-        f"; {evals}" if evals else ""
+    sessions = read_sessions(run.path)  # runs made before sessions were recorded have none: said nothing
+    made = f"; {describe(sessions)}" if sessions else ""
+    return (
+        f"{LABELS.get(run.method, run.method)}, seed {run.seed}, {run.config.steps:,} samples, {state}"
+        + (f"; {evals}" if evals else "")
+        + made
     )
 
 

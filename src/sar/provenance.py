@@ -1,0 +1,120 @@
+"""What a training run was made with: the software versions and the machine, per start and resume.
+
+A long run can span machines: a campaign's runs are stopped on one machine and resumed on another
+(docs/results.md), and what they learn depends on the simulator's version and on the CPU's arithmetic
+(``precision: auto`` picks bf16 or fp32 by the CPU). So every start or resume of :func:`sar.train.train`
+appends one line to the run's ``sessions.jsonl``: the step it starts from, the time, :func:`software` and
+:func:`machine`; ``done.json`` keeps the finishing session's. The samples from step ``from_step`` of one
+line to the next line's were made by that line's stack (a resume repeats the samples after its checkpoint,
+so a session's work up to the next line's ``from_step`` is what counts).
+
+Written by hand: nothing in the stack records this per resume (SB3 writes its system info into each
+``model.zip``, but a checkpoint is replaced by the next one, so only the last session's survives, and an
+export keeps no weights).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import socket
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from sar.files import read_jsonl
+
+SESSIONS_FILE = "sessions.jsonl"
+
+PACKAGES = (
+    "sar",
+    "torch",
+    "stable-baselines3",
+    "sb3-contrib",
+    "myosuite",
+    "mujoco",
+    "gymnasium",
+    "numpy",
+)
+"""The distributions whose versions a session records (those not installed are left out)."""
+
+ISA_FLAGS = ("amx_bf16", "avx512_bf16", "avx512f", "avx2")
+"""The CPU features that decide ``precision: auto`` and the speed of its matrix products."""
+
+
+def software() -> dict[str, str]:
+    """Python's version and each installed distribution of :data:`PACKAGES`' version."""
+    versions = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
+
+
+def _cpuinfo() -> tuple[str, set[str]]:
+    """The CPU's model name and flags from /proc/cpuinfo (Linux); elsewhere ``platform``'s processor."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.processor() or platform.machine(), set()
+    model, flags = "", set()
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if key == "model name" and not model:
+            model = value.strip()
+        elif key == "flags" and not flags:
+            flags = set(value.split())
+    return model or platform.machine(), flags
+
+
+def machine() -> dict[str, Any]:
+    """The host, the CPU's model, which of :data:`ISA_FLAGS` it has, the cores this process may use, and
+    the OS."""
+    model, flags = _cpuinfo()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return {
+        "host": socket.gethostname(),
+        "cpu": model,
+        "isa": [f for f in ISA_FLAGS if f in flags],
+        "cores": cores,
+        "os": platform.platform(),
+    }
+
+
+def record_session(run_dir: str | Path, from_step: int) -> dict[str, Any]:
+    """Append this start or resume of the run in ``run_dir`` to its ``sessions.jsonl``; returns the line."""
+    entry = {
+        "from_step": int(from_step),
+        "at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "software": software(),
+        "machine": machine(),
+    }
+    with (Path(run_dir) / SESSIONS_FILE).open("a") as f:
+        f.write(json.dumps(entry) + "\n")
+    return entry
+
+
+def read_sessions(run_dir: str | Path) -> list[dict[str, Any]]:
+    """The run's session lines, oldest first (a line cut short by a killed process is skipped)."""
+    return read_jsonl(Path(run_dir) / SESSIONS_FILE)
+
+
+def describe(sessions: list[dict[str, Any]]) -> str:
+    """One line naming the distinct machines and simulator versions of ``sessions``, e.g. ``2 sessions on
+    AMD EPYC (avx2); mujoco 4.0.1, torch 2.13.0+cpu``."""
+    if not sessions:
+        return "no session records"
+    cpus = dict.fromkeys(
+        f"{s['machine']['cpu']} ({', '.join(s['machine']['isa']) or 'no listed features'})" for s in sessions
+    )
+    stacks = dict.fromkeys(
+        ", ".join(f"{k} {s['software'][k]}" for k in ("mujoco", "torch") if k in s["software"])
+        for s in sessions
+    )
+    n = len(sessions)
+    return f"{n} session{'s' * (n != 1)} on {' / '.join(cpus)}; {' / '.join(stacks)}"

@@ -1,0 +1,72 @@
+"""Each start and resume of a training run records its software and machine (sar.provenance); the
+tests that train record and check real ones (tests/test_sound_runs.py)."""
+
+from __future__ import annotations
+
+import json
+from importlib.metadata import version
+
+import pytest
+
+from sar.provenance import SESSIONS_FILE, describe, machine, read_sessions, record_session, software
+
+pytestmark = pytest.mark.core
+
+
+def test_a_session_line_holds_the_installed_versions_and_this_machine(tmp_path):
+    line = record_session(tmp_path, 0)
+    assert software()["numpy"] == version("numpy") and "python" in software()
+    assert line["machine"]["cpu"] and line["machine"]["cores"] >= 1
+    assert set(line["machine"]["isa"]) <= {"amx_bf16", "avx512_bf16", "avx512f", "avx2"}
+    assert machine()["host"] == line["machine"]["host"]
+    record_session(tmp_path, 25_000)
+    with (tmp_path / SESSIONS_FILE).open("a") as f:
+        f.write('{"from_step": 50')  # a line cut short by a process killed while writing it
+    assert [s["from_step"] for s in read_sessions(tmp_path)] == [0, 25_000]
+    assert read_sessions(tmp_path / "elsewhere") == []
+
+
+def test_describe_names_each_distinct_machine_and_stack_once(tmp_path):
+    def session(cpu, isa, mujoco):
+        return {"machine": {"cpu": cpu, "isa": isa}, "software": {"mujoco": mujoco, "torch": "2.13.0+cpu"}}
+
+    sessions = [
+        session("Intel Xeon", ["avx512f"], "4.0.1"),
+        session("Intel Xeon", ["avx512f"], "4.0.1"),
+        session("AMD EPYC", [], "4.1.0"),
+    ]
+    assert describe(sessions) == (
+        "3 sessions on Intel Xeon (avx512f) / AMD EPYC (no listed features); "
+        "mujoco 4.0.1, torch 2.13.0+cpu / mujoco 4.1.0, torch 2.13.0+cpu"
+    )
+    assert describe(sessions[:1]) == "1 session on Intel Xeon (avx512f); mujoco 4.0.1, torch 2.13.0+cpu"
+    assert describe([]) == "no session records"
+    json.dumps(sessions)  # what is written is plain JSON
+
+
+def test_the_campaigns_pinned_stack_fits_the_declared_bounds():
+    """examples/sweeps/evidence-constraints.txt pins the campaign's stack; a pin outside pyproject.toml's
+    bounds would make `pip install -c ... -e .` fail on a new machine mid-campaign."""
+    import tomllib
+    from pathlib import Path
+
+    from packaging.requirements import Requirement
+
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    declared = [Requirement(r) for r in project["dependencies"]]
+    declared += [Requirement(r) for extra in project["optional-dependencies"].values() for r in extra]
+    bounds = {}
+    for r in declared:
+        bounds.setdefault(r.name.lower(), []).append(r.specifier)
+    pins = {}
+    for line in (root / "examples/sweeps/evidence-constraints.txt").read_text().splitlines():
+        line = line.split("#")[0].strip()
+        if line:
+            name, version = line.split("==")
+            pins[name.lower()] = version
+    assert {"torch", "stable-baselines3", "myosuite", "mujoco"} <= set(pins)
+    for name, version in pins.items():
+        assert name in bounds, f"{name} is pinned but not a dependency"
+        outside = [str(spec) for spec in bounds[name] if not spec.contains(version)]
+        assert not outside, f"{name}=={version} outside {outside}"
