@@ -40,7 +40,9 @@ candidate:
   wholly below SAC's at the same step (SAC's nearest evaluation within half its median interval);
 - ``pick``: the rule of docs/performance.md applied: among candidates with ``worse_per_sample_than_sac``
   empty, the smallest ``fraction_of_sac_time``, and whether it meets the target (at most 1/3); no pick
-  when any candidate has fewer than 3 seeds;
+  when any candidate has fewer than 3 seeds, or when the runs record more than one CPU model;
+- ``machines``: each run's CPU model from its ``sessions.jsonl`` (:mod:`sar.provenance`), "not recorded"
+  for runs made before runs recorded it (wall-clock ratios hold only between runs of one machine);
 - with ``--reference`` (a reference run directory, e.g. the committed one) or the ``reference``
   candidate: the reference level (mean of its last 3 evaluations), its wall-clock to that level (two in a
   row, else its whole training), and each candidate's time to that level as a fraction of it. A reference
@@ -57,7 +59,6 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -82,29 +83,10 @@ TARGET = 1 / 3
 
 
 def agent_for(name: str) -> Any:
-    """The AgentConfig a candidate name stands for (module docstring)."""
-    from sar.agents import AgentConfig
-    from sar.errors import SarError
-    from sar.experiments.recipe import QUICK_AGENT
-    from sar.learners import Algo
+    """The AgentConfig a candidate name stands for (module docstring; ``sar.experiments.recipe``)."""
+    from sar.experiments.recipe import candidate_agent
 
-    base, *rest = name.split(":")
-    if base == "reference":
-        agent = AgentConfig(n_envs=1, updates_per_step=1.0, precision="fp32")
-    elif base in set(Algo):
-        agent = QUICK_AGENT.with_learner(base)
-    else:
-        raise SarError(f"unknown candidate {base!r}; give reference or one of {', '.join(Algo)}")
-    if rest:
-        agent = replace(agent, updates_per_step=float(rest[0]))
-    if len(rest) > 1:
-        scale = float(rest[1])
-        agent = replace(
-            agent,
-            net_arch=tuple(max(1, round(w * scale)) for w in agent.net_arch),
-            critic_arch=tuple(max(1, round(w * scale)) for w in agent.critic_arch),
-        )
-    return agent
+    return candidate_agent(name)
 
 
 def run_config(name: str, task: dict[str, Any], seed: int, samples: int, eval_every: int) -> Any:
@@ -278,9 +260,41 @@ def worse_per_sample(mine: dict[str, Any], sac: dict[str, Any], after: int = AFT
     return worse
 
 
-def pick(candidates: dict[str, Any], min_seeds: int = MIN_SEEDS, target: float = TARGET) -> dict[str, Any]:
+def machines(runs: dict[tuple[str, int], Path]) -> dict[str, dict[str, str]]:
+    """Each run's CPU model(s), from its ``sessions.jsonl`` (:mod:`sar.provenance`; "not recorded" for a run
+    made before runs recorded it), per candidate and seed."""
+    from sar.provenance import read_sessions
+
+    found: dict[str, dict[str, str]] = {}
+    for (name, seed), run in sorted(runs.items()):
+        cpus = sorted({s["machine"]["cpu"] for s in read_sessions(run)})
+        found.setdefault(name, {})[str(seed)] = " / ".join(cpus) or NOT_RECORDED
+    return found
+
+
+NOT_RECORDED = "not recorded"
+
+
+def mixed_machines(found: dict[str, dict[str, str]]) -> list[str]:
+    """The distinct CPU models recorded by the runs of ``found`` (:func:`machines`), if more than one: the
+    wall-clock ratios would then compare machines, not learners."""
+    cpus = {
+        cpu for seeds in found.values() for v in seeds.values() if v != NOT_RECORDED for cpu in v.split(" / ")
+    }
+    return sorted(cpus) if len(cpus) > 1 else []
+
+
+def pick(
+    candidates: dict[str, Any],
+    min_seeds: int = MIN_SEEDS,
+    target: float = TARGET,
+    found: dict[str, dict[str, str]] | None = None,
+) -> dict[str, Any]:
     """The pre-written rule (docs/performance.md): the smallest ``fraction_of_sac_time`` among candidates
-    with ``worse_per_sample_than_sac`` empty; none with fewer than ``min_seeds`` seeds per candidate."""
+    with ``worse_per_sample_than_sac`` empty; none with fewer than ``min_seeds`` seeds per candidate, and
+    none when the runs record different machines (``found``, :func:`machines`)."""
+    if found and (cpus := mixed_machines(found)):
+        return {"candidate": None, "why": f"runs made on different machines ({'; '.join(cpus)}); no verdict"}
     few = {
         n: len(s["seeds"]) for n, s in candidates.items() if n != "reference" and len(s["seeds"]) < min_seeds
     }
@@ -304,6 +318,7 @@ def compare(
     column: str,
     reference: list[dict[str, str]] | None = None,
     reference_source: str | None = None,
+    found: dict[str, dict[str, str]] | None = None,
 ) -> dict[str, Any]:
     """Everything the JSON reports but the configs: :func:`summarise`, then the times to SAC's level and to
     the reference's, and the per-sample comparison with SAC."""
@@ -324,7 +339,7 @@ def compare(
             s["fraction_of_sac_time"] = reached["train_s"] / sac_s if reached else None
             s["worse_per_sample_than_sac"] = worse_per_sample(s, summary["sac"])
         summary["sac"]["fraction_of_sac_time"] = 1.0  # by definition, also where it never held its level
-        result["pick"] = pick(summary)
+        result["pick"] = pick(summary, found=found)
     if reference is None and "reference" in runs:
         reference, reference_source = runs["reference"][min(runs["reference"])], "this benchmark's run"
     if reference:
@@ -405,7 +420,9 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
         if reference
         else None
     )
-    return compare(evals, column, ref, str(reference) if reference else None)
+    found = machines(runs)
+    result = compare(evals, column, ref, str(reference) if reference else None, found)
+    return {"machines": found, **result}
 
 
 def main() -> None:

@@ -199,7 +199,7 @@ def test_run_and_eval_refuse_bad_names_before_anything_runs(tmp_path):
     assert_user_error(
         sar("run", "reorient", "--preset", "turbo", "--out", out),
         "unknown preset 'turbo'",
-        "smoke, quick, paper",
+        "smoke, quick, fast, paper-samples, paper",
     )
     assert_user_error(
         sar("run", "reorient", "--methods", "sar,ppo", "--out", out), "unknown method 'ppo'", "sar, e2e, curr"

@@ -129,9 +129,9 @@ def test_bad_names_are_refused_with_the_valid_ones(tmp_path):
     with pytest.raises(ValueError, match="unknown experiment 'hand'; choose one of reorient, locomotion"):
         get_recipe("hand")
     with pytest.raises(
-        ValueError, match="unknown preset 'fast' for reorient; choose one of smoke, quick, paper"
+        ValueError, match="unknown preset 'turbo' for reorient; choose one of smoke, quick, fast, paper"
     ):
-        get_recipe("reorient").budget("fast")
+        get_recipe("reorient").budget("turbo")
     with pytest.raises(ValueError, match="unknown method 'play'; choose from sar, e2e, curr"):
         parse_methods("sar,play")
     with pytest.raises(ValueError, match="no seeds"):
@@ -141,6 +141,30 @@ def test_bad_names_are_refused_with_the_valid_ones(tmp_path):
 def test_quick_presets_say_how_they_were_chosen():
     for recipe in RECIPES.values():
         assert recipe.presets["quick"].why and recipe.presets["paper"].agent.n_envs == 1
+
+
+def test_the_fast_presets_are_quick_with_the_measured_agent_and_results_tell_them_apart(tmp_path):
+    """issue 19: a ``fast`` preset for reorient and locomotion, quick's budgets with the agent the time-to-
+    result measurement picked; a results folder without experiment.json is matched to its preset by its
+    runs' samples and learner, so quick and fast folders are not mistaken for each other."""
+    from sar.experiments.recipe import FAST_AGENT, FAST_CANDIDATE, candidate_agent
+    from sar.report.collect import RunRecord, _match_preset
+    from sar.runconfig import TrainConfig
+
+    assert FAST_AGENT == candidate_agent(FAST_CANDIDATE) and FAST_AGENT.learner_label() != "sac"
+    for name in ("reorient", "locomotion"):
+        recipe = get_recipe(name)
+        fast, quick = recipe.presets["fast"], recipe.presets["quick"]
+        assert fast.agent == FAST_AGENT and fast.why and fast.why != quick.why
+        assert dataclasses.replace(fast, agent=quick.agent, why=quick.why) == quick  # the same budgets
+        for preset, budget in (("fast", fast), ("quick", quick)):
+            config = TrainConfig(
+                recipe.train_env, budget.train, method=Method.SAR, agent=budget.agent, synergies="s.npz"
+            )
+            run = RunRecord(tmp_path, config, "target", budget.play, [], {}, True)
+            assert _match_preset(name, [run]) == preset
+    plans = plan(get_recipe("reorient"), "fast", "sar", [0], tmp_path)
+    assert "300,000 samples with sac [200, 150]" in next(p for p in plans if p.key.name == "sar").describe()
 
 
 # ---------------------------------------------------------------- the runner, on fake phases
@@ -345,6 +369,7 @@ def test_the_presets_table_in_the_docs_matches_the_code():
             cells += [f"{b.play + b.train:,}"]
             cells += [
                 f"{a.n_envs} x {a.updates_per_step:g}",
+                a.learner_label(),
                 str(b.activation_episodes),
                 str(b.eval_episodes),
                 f"{b.curve_episodes} every {b.curve_every:,}" if b.curve_every else "-",

@@ -59,7 +59,10 @@ def _write(path: Path, data: object) -> Path:
         ({"runs": [{"experiment": "reorient-phi", "n": [5]}]}, "unknown parameter 'n'; valid: experiment"),
         ({"runs": [{"experiment": "reorient-phi", "phi": [0.2, 1.5]}]}, r"phi: each value .* \[0, 1\]"),
         ({"runs": [{"experiment": "reorient-first-last", "variant": ["middle"]}]}, "unknown value 'middle'"),
-        ({"preset": "fast"}, "unknown preset 'fast'; choose one of smoke, quick, paper"),
+        (
+            {"preset": "turbo"},
+            "unknown preset 'turbo'; choose one of smoke, quick, fast, paper-samples, paper",
+        ),
         ({"seeds": [0, "one"]}, "seeds must be a list of integers"),
         ({"seeds": [1, 1]}, "seeds repeat"),
         ({"resources": {"cpus": 0}}, r"resources.cpus must be at least 0.01"),

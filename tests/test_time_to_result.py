@@ -128,6 +128,13 @@ def test_the_pick_follows_the_written_rule_and_needs_three_seeds():
     assert set(out["pick"]["eligible"]) == {"sac", "fast", "slower"}
     two = {n: {s: ev for s, ev in seeds.items() if s < 2} for n, seeds in runs.items()}
     assert ttr.compare(two, COL)["pick"]["candidate"] is None
+    # wall-clock ratios of runs made on different CPUs compare machines: no verdict; unrecorded runs pass
+    found = {n: {str(s): "Intel Xeon" for s in seeds} for n, seeds in runs.items()}
+    found["fast"]["2"] = "not recorded"
+    assert ttr.compare(runs, COL, found=found)["pick"]["candidate"] == "fast"
+    found["fast"]["2"] = "AMD EPYC"
+    mixed = ttr.compare(runs, COL, found=found)["pick"]
+    assert mixed["candidate"] is None and "different machines (AMD EPYC; Intel Xeon)" in mixed["why"]
 
 
 def test_evaluation_tables_with_missing_or_nan_values_are_refused():
@@ -170,3 +177,4 @@ def test_a_report_beside_a_running_measurement_uses_only_finished_runs(tmp_path)
     assert result["candidates"]["sac:0.25:0.5"]["seeds"] == [0]
     assert result["candidates"]["sac:0.25:0.5"]["curve"]["samples"][-1] == 125_000
     assert result["pick"]["candidate"] is None and "fewer than 3 seeds" in result["pick"]["why"]
+    assert result["machines"]["sac"] == {"0": "not recorded", "1": "not recorded", "2": "not recorded"}

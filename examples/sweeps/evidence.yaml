@@ -69,3 +69,17 @@ runs:
     methods: [sar, e2e, curr]
     transfer: false
   # 6. the four transfer terrains (hilly, stairs, rough, diagonal) at medium, added once item 5 says it walks
+  # 7. issue 19, item 4: does SAR help a faster learner? reorient at the fast preset (quick's samples, SAC at
+  # half the paper's widths, picked by the time-to-result measurement: docs/performance.md), three
+  # seeds, no few-shot transfer; RL+Curr right after play, as in item 3. Last: the campaign's items come
+  # first (added 2026-12-17; ~4.2M samples, ~12 core-hours at the fast agent's ~1.5x SAC's samples/s)
+  - experiment: reorient
+    preset: fast
+    seeds: [0, 1, 2]
+    methods: [curr]
+    transfer: false
+  - experiment: reorient
+    preset: fast
+    seeds: [0, 1, 2]
+    methods: [sar, e2e, curr]
+    transfer: false

@@ -201,6 +201,17 @@ class AgentConfig:
         precision, ...) kept, the learner's own settings (``sar.learners.LEARNER_FIELDS``) at its defaults."""
         return replace(self, algo=algo, **dict.fromkeys(LEARNER_FIELDS))
 
+    def learner_label(self) -> str:
+        """The learner's name, with its actor / critic widths where they are not the learner's defaults:
+        ``sac``, ``sac [200, 150]``, ``crossq [64, 64] / [256, 256]`` (plans, the presets table)."""
+        defaults = DEFAULTS[self.algo]
+        critic = defaults.critic_arch or defaults.net_arch
+        if (self.net_arch, self.critic_arch) == (defaults.net_arch, critic):
+            return self.algo.value
+        if self.net_arch == self.critic_arch:
+            return f"{self.algo.value} {list(self.net_arch)}"
+        return f"{self.algo.value} {list(self.net_arch)} / {list(self.critic_arch)}"
+
     def schedule(self) -> tuple[int, int]:
         """(train_freq in vector steps, gradient_steps) giving ``updates_per_step`` per sample."""
         per_call = self.updates_per_step * self.n_envs

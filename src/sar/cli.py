@@ -492,7 +492,8 @@ def run(
         str,
         typer.Option(
             help="budget: smoke (CI), quick (~1.3 h per method's samples on one core), paper; also "
-            "paper-samples (reorient) and medium (locomotion): docs/experiments.md"
+            "fast (quick's samples, a faster learner; reorient, locomotion), paper-samples (reorient) and "
+            "medium (locomotion): docs/experiments.md"
         ),
     ] = "smoke",
     methods: Annotated[str, typer.Option(help="comma-separated: sar, e2e, curr")] = "sar,e2e,curr",
@@ -580,8 +581,8 @@ def sweep(
     preset: Annotated[
         str | None,
         typer.Option(
-            help="smoke, quick, paper, or a recipe's own (paper-samples, medium); replaces the file's "
-            "top-level preset"
+            help="smoke, quick, paper, or a recipe's own (fast, paper-samples, medium); replaces the "
+            "file's top-level preset"
         ),
     ] = None,
     seeds: Annotated[

@@ -8,7 +8,23 @@ terrain, and few-shot transfer with the same SAR on the hilly, stair and rough t
 from __future__ import annotations
 
 from sar.agents import AgentConfig
-from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
+from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, fast_budget, smoke_budget
+
+_QUICK = Budget(
+    play=250_000,
+    train=250_000,
+    transfer=250_000,
+    agent=QUICK_AGENT,
+    curve_every=25_000,
+    curve_episodes=10,  # episodes of up to 1000 steps: 10 cost ~10k env steps per evaluation
+    activation_episodes=100,
+    eval_episodes=50,
+    why=(
+        "the hand's quick settings (4 envs, 0.25 updates per sample) at the paper's 1:1 play:train "
+        "ratio; the legs' update is ~1.5x the hand's (3 vs 2 GFLOP), so RL-E2E's 500k samples take "
+        "about 2 h per run on one core"
+    ),
+)
 
 LOCOMOTION = Recipe(
     name="locomotion",
@@ -27,19 +43,14 @@ LOCOMOTION = Recipe(
     presets={
         # 10 falls of ~41 steps: ~400 frames, the fit needs 10 x N = 200 distinct
         "smoke": smoke_budget(transfer=600, activation_episodes=10, eval_episodes=1),
-        "quick": Budget(
-            play=250_000,
-            train=250_000,
-            transfer=250_000,
-            agent=QUICK_AGENT,
-            curve_every=25_000,
-            curve_episodes=10,  # episodes of up to 1000 steps: 10 cost ~10k env steps per evaluation
-            activation_episodes=100,
-            eval_episodes=50,
+        "quick": _QUICK,
+        "fast": fast_budget(
+            _QUICK,
             why=(
-                "the hand's quick settings (4 envs, 0.25 updates per sample) at the paper's 1:1 play:train "
-                "ratio; the legs' update is ~1.5x the hand's (3 vs 2 GFLOP), so RL-E2E's 500k samples take "
-                "about 2 h per run on one core"
+                "quick's samples and evaluations with the agent picked on the hand (Reorient8, "
+                "docs/performance.md): no learner was raced on the legs, where nothing walks at these "
+                "budgets; measured there is only its cost, 1.36x SAC's samples per second "
+                "(learner_cost.py --env myoLegWalk-v0), not whether it walks sooner"
             ),
         ),
         "medium": Budget(

@@ -87,7 +87,9 @@ class TrainPhase:
 
     def describe(self) -> str:
         c = self.config
-        return f"train {c.method.value} on {c.env_id}, {c.steps:,} samples"
+        label = c.agent.learner_label()
+        learner = "" if label == "sac" else f" with {label}"  # the paper's SAC says nothing
+        return f"train {c.method.value} on {c.env_id}, {c.steps:,} samples{learner}"
 
     def latest(self) -> str:
         """The last metrics row as 'success 0.31' (reorientation) or 'return 412' (else), or ''."""

@@ -10,7 +10,7 @@ preset, methods and seeds into phases with their dependencies; :mod:`sar.experim
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from sar.agents import AgentConfig
@@ -59,6 +59,55 @@ QUICK_AGENT = AgentConfig(n_envs=4, updates_per_step=0.25, precision="auto")
 """4 envs at 0.25 updates per sample: about 4x the samples per hour of 1 x 1 here (docs/experiments.md);
 bfloat16 matrix products where the hardware has them (docs/performance.md: 1.2-1.4x faster here, and
 learning per sample no worse in the measured comparison)."""
+
+
+def candidate_agent(name: str) -> AgentConfig:
+    """The agent a learner candidate of ``benchmarks/time_to_result.py`` names: ``reference`` (the MyoSuite
+    SAR tutorial's SAC settings: 1 env, 1 update per sample, fp32), or a learner (``sar.learners.Algo``)
+    with :data:`QUICK_AGENT`'s run settings and its own defaults; ``NAME:U`` sets U updates per sample,
+    ``NAME:U:W`` also scales every hidden width by W (``simba:0.25:0.25``). A ``fast`` preset's agent is
+    the measured candidate's, through this one function."""
+    from sar.learners import Algo
+
+    base, *rest = name.split(":")
+    if base == "reference":
+        agent = AgentConfig(n_envs=1, updates_per_step=1.0, precision="fp32")
+    elif base in set(Algo):
+        agent = QUICK_AGENT.with_learner(base)
+    else:
+        raise SarError(f"unknown candidate {base!r}; give reference or one of {', '.join(Algo)}")
+    try:
+        numbers = [float(v) for v in rest]
+    except ValueError:
+        raise SarError(f"candidate {name!r}: give NAME, NAME:U or NAME:U:W with numbers U and W") from None
+    if len(numbers) > 2:
+        raise SarError(f"candidate {name!r}: give NAME, NAME:U or NAME:U:W (at most two numbers)")
+    if numbers:
+        agent = replace(agent, updates_per_step=numbers[0])
+    if len(numbers) > 1:
+        scale = numbers[1]
+        agent = replace(
+            agent,
+            net_arch=tuple(max(1, round(w * scale)) for w in agent.net_arch),
+            critic_arch=tuple(max(1, round(w * scale)) for w in agent.critic_arch),
+        )
+    return agent
+
+
+FAST_CANDIDATE = "sac:0.25:0.5"
+"""The agent of the ``fast`` presets, picked by the rule written before the curves (docs/performance.md,
+"Time to a result per learner"): of the candidates no worse per sample than SAC after 50k samples, the one
+that reached the SAC quick default's final Reorient8 success in the least wall-clock (provisional: 3 seeds
+of the others, 2 of this one on the machine of the ratios and its third elsewhere). It is
+SAC at half the paper's widths ([200, 150]) with the quick run settings (4 envs, 0.25 updates per sample):
+about 1.6x SAC's samples per second on the hand and 1.4x on the legs here (fp32 Xeon)."""
+FAST_AGENT = candidate_agent(FAST_CANDIDATE)
+
+
+def fast_budget(quick: Budget, why: str) -> Budget:
+    """A ``fast`` preset: ``quick``'s samples, evaluations and run settings with :data:`FAST_AGENT`, so that
+    the two compare at equal samples and the fast one ends sooner."""
+    return replace(quick, agent=FAST_AGENT, why=why)
 
 
 def smoke_budget(*, transfer: int = 0, activation_episodes: int, eval_episodes: int) -> Budget:

@@ -10,9 +10,31 @@ gets play + transfer samples, the paper's equal-total-samples rule).
 from __future__ import annotations
 
 from sar.agents import AgentConfig
-from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, smoke_budget
+from sar.experiments.recipe import QUICK_AGENT, Budget, Recipe, fast_budget, smoke_budget
 from sar.realobjs import SET_ENV_ID
 from sar.runconfig import Method
+
+_QUICK = Budget(
+    play=250_000,
+    train=300_000,
+    transfer=100_000,
+    agent=QUICK_AGENT,
+    curve_every=25_000,
+    activation_episodes=1000,
+    eval_episodes=500,
+    why=(
+        "measured on this 2-core machine (SB3 torch, one run per core, 1 thread): 1 env at 1 update "
+        "per sample gives 29 samples/s, 4 envs at 0.25 updates per sample 115 samples/s, and "
+        "REFERENCE.md found both learn about equally per wall-clock on this task, so 4 x 0.25 buys "
+        "4x the samples. Sized so that the whole experiment (play 250k + SAR-RL 300k + RL+Curr 300k "
+        "+ RL-E2E 550k = 1.4M samples) ends in about 2 h with --jobs 2 (measured: 2 h 05 min); "
+        "each method's own samples take about 1.3 h of one core. 500 test episodes per env, as "
+        "the MyoSuite tutorial (the paper: 1000). Few-shot on the real objects: 100k samples (the "
+        "paper does not give its budget; measured: 13 min of SAR-RL), RL-E2E gets play + 100k "
+        "(44 min); the whole experiment is 1.85M samples, about 3 h with --jobs 2 (measured without "
+        "RL+Curr: 1 h 56 min)"
+    ),
+)
 
 REORIENT = Recipe(
     name="reorient",
@@ -29,25 +51,17 @@ REORIENT = Recipe(
     presets={
         # 20 drops of ~24 steps: ~470 frames, the fit needs 10 x N = 200 distinct
         "smoke": smoke_budget(transfer=600, activation_episodes=20, eval_episodes=3),
-        "quick": Budget(
-            play=250_000,
-            train=300_000,
-            transfer=100_000,
-            agent=QUICK_AGENT,
-            curve_every=25_000,
-            activation_episodes=1000,
-            eval_episodes=500,
+        "quick": _QUICK,
+        "fast": fast_budget(
+            _QUICK,
             why=(
-                "measured on this 2-core machine (SB3 torch, one run per core, 1 thread): 1 env at 1 update "
-                "per sample gives 29 samples/s, 4 envs at 0.25 updates per sample 115 samples/s, and "
-                "REFERENCE.md found both learn about equally per wall-clock on this task, so 4 x 0.25 buys "
-                "4x the samples. Sized so that the whole experiment (play 250k + SAR-RL 300k + RL+Curr 300k "
-                "+ RL-E2E 550k = 1.4M samples) ends in about 2 h with --jobs 2 (measured: 2 h 05 min); "
-                "each method's own samples take about 1.3 h of one core. 500 test episodes per env, as "
-                "the MyoSuite tutorial (the paper: 1000). Few-shot on the real objects: 100k samples (the "
-                "paper does not give its budget; measured: 13 min of SAR-RL), RL-E2E gets play + 100k "
-                "(44 min); the whole experiment is 1.85M samples, about 3 h with --jobs 2 (measured without "
-                "RL+Curr: 1 h 56 min)"
+                "quick's samples and evaluations with the agent picked by the time-to-result "
+                "measurement on Reorient8 (docs/performance.md; provisional until its third seed runs "
+                "on the machine of the others): SAC at half the paper's widths, the candidate that "
+                "reached the SAC quick default's final success in the least wall-clock and learned no "
+                "worse per sample after 50k samples. The same samples as quick: the "
+                "curves were measured on Reorient8, not on this recipe's Reorient100 runs, so they do not "
+                "say that fewer would do, and equal samples keep the two presets comparable"
             ),
         ),
         "paper-samples": Budget(

@@ -12,7 +12,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sar.errors import SarError
 from sar.evaluate import EvalResult
@@ -21,6 +21,9 @@ from sar.files import find_in_results, read_table, walk_results
 from sar.report.summary import EXPERIMENT_FILE, eval_row, variant_of
 from sar.runconfig import Method, TrainConfig
 from sar.rundir import CONTRIBUTIONS
+
+if TYPE_CHECKING:
+    from sar.agents import AgentConfig
 
 SEED_DIR = re.compile(r"^seed(\d+)$")
 
@@ -173,9 +176,16 @@ def _match_recipe(runs: list[RunRecord]) -> str | None:
 
 
 def _match_preset(recipe: str, runs: list[RunRecord]) -> str | None:
-    """The preset whose train budget equals the SAR-RL / RL+Curr runs' samples."""
-    steps = {r.config.steps for r in runs if r.role == "target" and r.method in ("sar", "curr")}
+    """The preset whose train budget equals the SAR-RL / RL+Curr runs' samples and whose learner (and its
+    widths) is theirs: ``quick`` and ``fast`` share their budgets and differ in the learner."""
+    targets = [r for r in runs if r.role == "target" and r.method in ("sar", "curr")]
+    steps = {r.config.steps for r in targets}
+    learners = {_learner(r.config.agent) for r in targets}
     for name, budget in RECIPES[recipe].presets.items():
-        if steps == {budget.train}:
+        if steps == {budget.train} and learners == {_learner(budget.agent)}:
             return name
     return None
+
+
+def _learner(agent: AgentConfig) -> tuple[str, tuple[int, ...], tuple[int, ...]]:
+    return str(agent.algo), tuple(agent.net_arch), tuple(agent.critic_arch)
