@@ -40,7 +40,8 @@ candidate:
   wholly below SAC's at the same step (SAC's nearest evaluation within half its median interval);
 - ``pick``: the rule of docs/performance.md applied: among candidates with ``worse_per_sample_than_sac``
   empty, the smallest ``fraction_of_sac_time``, and whether it meets the target (at most 1/3); no pick
-  when any candidate has fewer than 3 seeds, or when the runs record more than one CPU model;
+  when any candidate has fewer than 3 seeds, or when the runs record more than one CPU model (or some
+  record one and some none);
 - ``machines``: each run's CPU model from its ``sessions.jsonl`` (:mod:`sar.provenance`), "not recorded"
   for runs made before runs recorded it (wall-clock ratios hold only between runs of one machine);
 - with ``--reference`` (a reference run directory, e.g. the committed one) or the ``reference``
@@ -267,7 +268,7 @@ def machines(runs: dict[tuple[str, int], Path]) -> dict[str, dict[str, str]]:
 
     found: dict[str, dict[str, str]] = {}
     for (name, seed), run in sorted(runs.items()):
-        cpus = sorted({s["machine"]["cpu"] for s in read_sessions(run)})
+        cpus = sorted({s.get("machine", {}).get("cpu", "unknown CPU") for s in read_sessions(run)})
         found.setdefault(name, {})[str(seed)] = " / ".join(cpus) or NOT_RECORDED
     return found
 
@@ -276,11 +277,15 @@ NOT_RECORDED = "not recorded"
 
 
 def mixed_machines(found: dict[str, dict[str, str]]) -> list[str]:
-    """The distinct CPU models recorded by the runs of ``found`` (:func:`machines`), if more than one: the
-    wall-clock ratios would then compare machines, not learners."""
-    cpus = {
-        cpu for seeds in found.values() for v in seeds.values() if v != NOT_RECORDED for cpu in v.split(" / ")
-    }
+    """The distinct CPU models recorded by the runs of ``found`` (:func:`machines`), if more than one (the
+    wall-clock ratios would then compare machines, not learners), with "not recorded" among them when some
+    runs record theirs and some do not (then nothing says the unrecorded ones ran on the same machine);
+    [] when all record one CPU, or none records any (runs made before the record: the benchmark's docs
+    name their machine)."""
+    values = [v for seeds in found.values() for v in seeds.values()]
+    cpus = {cpu for v in values if v != NOT_RECORDED for cpu in v.split(" / ")}
+    if cpus and NOT_RECORDED in values:
+        cpus.add(NOT_RECORDED)
     return sorted(cpus) if len(cpus) > 1 else []
 
 

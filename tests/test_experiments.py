@@ -157,14 +157,22 @@ def test_the_fast_presets_are_quick_with_the_measured_agent_and_results_tell_the
         fast, quick = recipe.presets["fast"], recipe.presets["quick"]
         assert fast.agent == FAST_AGENT and fast.why and fast.why != quick.why
         assert dataclasses.replace(fast, agent=quick.agent, why=quick.why) == quick  # the same budgets
-        for preset, budget in (("fast", fast), ("quick", quick)):
-            config = TrainConfig(
-                recipe.train_env, budget.train, method=Method.SAR, agent=budget.agent, synergies="s.npz"
-            )
-            run = RunRecord(tmp_path, config, "target", budget.play, [], {}, True)
-            assert _match_preset(name, [run]) == preset
+
+        def target(budget, agent, env=recipe.train_env):
+            config = TrainConfig(env, budget.train, Method.SAR, agent=agent, synergies="s.npz")
+            return RunRecord(tmp_path, config, "target", budget.play, [], {}, True)
+
+        for preset, budget in recipe.presets.items():  # every preset is told apart (paper from paper-samples)
+            assert _match_preset(name, [target(budget, budget.agent)]) == preset
+        assert _match_preset(name, [target(quick, candidate_agent("crossq"))]) is None  # no preset's learner
     plans = plan(get_recipe("reorient"), "fast", "sar", [0], tmp_path)
     assert "300,000 samples with sac [200, 150]" in next(p for p in plans if p.key.name == "sar").describe()
+    assert candidate_agent("crossq").learner_label() == "crossq"
+    assert candidate_agent("crossq:0.25:0.25").learner_label() == "crossq [64, 64] / [256, 256]"
+    for bad, says in (("ppo", "unknown candidate 'ppo'"), ("sac:x", "with numbers U and W"),
+                      ("sac:1:2:3", "at most two numbers")):  # fmt: skip
+        with pytest.raises(ValueError, match=says):
+            candidate_agent(bad)
 
 
 # ---------------------------------------------------------------- the runner, on fake phases

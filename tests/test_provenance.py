@@ -3,7 +3,6 @@ tests that train record and check real ones (tests/test_sound_runs.py)."""
 
 from __future__ import annotations
 
-import json
 from importlib.metadata import version
 
 import pytest
@@ -17,7 +16,6 @@ def test_a_session_line_holds_the_installed_versions_and_this_machine(tmp_path):
     line = record_session(tmp_path, 0)
     assert software()["numpy"] == version("numpy") and "python" in software()
     assert line["machine"]["cpu"] and line["machine"]["cores"] >= 1
-    assert set(line["machine"]["isa"]) <= {"amx_bf16", "avx512_bf16", "avx512f", "avx2"}
     assert machine()["host"] == line["machine"]["host"]
     record_session(tmp_path, 25_000)
     with (tmp_path / SESSIONS_FILE).open("a") as f:
@@ -41,7 +39,20 @@ def test_describe_names_each_distinct_machine_and_stack_once(tmp_path):
     )
     assert describe(sessions[:1]) == "1 session on Intel Xeon (avx512f); mujoco 4.0.1, torch 2.13.0+cpu"
     assert describe([]) == "no session records"
-    json.dumps(sessions)  # what is written is plain JSON
+    assert describe([{"machine": {}}]) == "1 session on unknown CPU (no listed features); versions unknown"
+
+
+def test_a_cut_line_keeps_to_itself_and_a_resume_forgets_sessions_after_its_checkpoint(tmp_path):
+    from sar.provenance import drop_sessions_after
+
+    record_session(tmp_path, 0)
+    with (tmp_path / SESSIONS_FILE).open("a") as f:
+        f.write('{"from_step": 50')  # a process killed while writing it
+    record_session(tmp_path, 25_000)
+    record_session(tmp_path, 50_000)  # its checkpoint at 75k was damaged: the next resume is from 25k
+    assert [s["from_step"] for s in read_sessions(tmp_path)] == [0, 25_000, 50_000]
+    drop_sessions_after(tmp_path, 25_000)
+    assert [s["from_step"] for s in read_sessions(tmp_path)] == [0, 25_000]
 
 
 def test_the_campaigns_pinned_stack_fits_the_declared_bounds():

@@ -130,8 +130,12 @@ def test_the_pick_follows_the_written_rule_and_needs_three_seeds():
     assert ttr.compare(two, COL)["pick"]["candidate"] is None
     # wall-clock ratios of runs made on different CPUs compare machines: no verdict; unrecorded runs pass
     found = {n: {str(s): "Intel Xeon" for s in seeds} for n, seeds in runs.items()}
-    found["fast"]["2"] = "not recorded"
     assert ttr.compare(runs, COL, found=found)["pick"]["candidate"] == "fast"
+    none = {n: dict.fromkeys(seeds, "not recorded") for n, seeds in found.items()}  # made before the record
+    assert ttr.compare(runs, COL, found=none)["pick"]["candidate"] == "fast"
+    found["fast"]["2"] = "not recorded"  # beside recorded runs: nothing says it ran on the same machine
+    unknown = ttr.compare(runs, COL, found=found)["pick"]
+    assert unknown["candidate"] is None and "different machines (Intel Xeon; not recorded)" in unknown["why"]
     found["fast"]["2"] = "AMD EPYC"
     mixed = ttr.compare(runs, COL, found=found)["pick"]
     assert mixed["candidate"] is None and "different machines (AMD EPYC; Intel Xeon)" in mixed["why"]

@@ -72,7 +72,8 @@ runs:
   # 7. issue 19, item 4: does SAR help a faster learner? reorient at the fast preset (quick's samples, SAC at
   # half the paper's widths, picked by the time-to-result measurement: docs/performance.md), three
   # seeds, no few-shot transfer; RL+Curr right after play, as in item 3. Last: the campaign's items come
-  # first (added 2026-12-17; ~4.2M samples, ~12 core-hours at the fast agent's ~1.5x SAC's samples/s)
+  # first (added 2026-12-17; ~4.2M samples, ~12 core-hours at the fast agent's 1.56x SAC's samples/s on the
+  # Xeon, not measured side by side on the AMD machine)
   - experiment: reorient
     preset: fast
     seeds: [0, 1, 2]

@@ -94,9 +94,21 @@ def record_session(run_dir: str | Path, from_step: int) -> dict[str, Any]:
         "software": software(),
         "machine": machine(),
     }
-    with (Path(run_dir) / SESSIONS_FILE).open("a") as f:
-        f.write(json.dumps(entry) + "\n")
+    path = Path(run_dir) / SESSIONS_FILE
+    cut = path.is_file() and path.stat().st_size > 0 and not path.read_bytes().endswith(b"\n")
+    with path.open("a") as f:
+        f.write(("\n" if cut else "") + json.dumps(entry) + "\n")  # a line cut short keeps to itself
     return entry
+
+
+def drop_sessions_after(run_dir: str | Path, step: int) -> None:
+    """Forget the sessions that started after ``step``, the checkpoint a resume starts from: their samples
+    are made again (a newer checkpoint was damaged and set aside), so they made nothing that stays."""
+    path = Path(run_dir) / SESSIONS_FILE
+    sessions = read_sessions(run_dir)
+    kept = [s for s in sessions if int(s.get("from_step", 0)) <= step]
+    if len(kept) < len(sessions):
+        path.write_text("".join(json.dumps(s) + "\n" for s in kept))
 
 
 def read_sessions(run_dir: str | Path) -> list[dict[str, Any]]:
@@ -110,11 +122,15 @@ def describe(sessions: list[dict[str, Any]]) -> str:
     if not sessions:
         return "no session records"
     cpus = dict.fromkeys(
-        f"{s['machine']['cpu']} ({', '.join(s['machine']['isa']) or 'no listed features'})" for s in sessions
-    )
-    stacks = dict.fromkeys(
-        ", ".join(f"{k} {s['software'][k]}" for k in ("mujoco", "torch") if k in s["software"])
+        f"{s.get('machine', {}).get('cpu', 'unknown CPU')} "
+        f"({', '.join(s.get('machine', {}).get('isa', [])) or 'no listed features'})"
         for s in sessions
     )
+
+    def stack(versions: dict[str, str]) -> str:
+        named = [f"{k} {versions[k]}" for k in ("mujoco", "torch") if k in versions]
+        return ", ".join(named) or "versions unknown"
+
+    stacks = dict.fromkeys(stack(s.get("software", {})) for s in sessions)
     n = len(sessions)
     return f"{n} session{'s' * (n != 1)} on {' / '.join(cpus)}; {' / '.join(stacks)}"

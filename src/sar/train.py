@@ -40,7 +40,7 @@ from sar.envs import make_env
 from sar.errors import RunInterrupted, SarError
 from sar.files import write_json_atomically
 from sar.origin import stamp as stamp_origin
-from sar.provenance import SESSIONS_FILE, machine, record_session, software
+from sar.provenance import SESSIONS_FILE, drop_sessions_after, machine, record_session, software
 from sar.runconfig import BOOKKEEPING, Method, TrainConfig
 from sar.rundir import (
     KEPT_BASIS,
@@ -234,6 +234,7 @@ def _train_locked(config: TrainConfig, run_dir: Path, basis: SynergyBasis | None
     resuming = resume and checkpoint_step(run_dir) is not None
     if resuming:
         drop_records_after(run_dir, checkpoint_step(run_dir))  # type: ignore[arg-type]
+        drop_sessions_after(run_dir, checkpoint_step(run_dir))  # type: ignore[arg-type]
     else:
         discard_records(run_dir)
         (run_dir / SESSIONS_FILE).unlink(missing_ok=True)  # sessions of a policy that no longer exists

@@ -95,12 +95,13 @@ def candidate_agent(name: str) -> AgentConfig:
 
 
 FAST_CANDIDATE = "sac:0.25:0.5"
-"""The agent of the ``fast`` presets, picked by the rule written before the curves (docs/performance.md,
-"Time to a result per learner"): of the candidates no worse per sample than SAC after 50k samples, the one
-that reached the SAC quick default's final Reorient8 success in the least wall-clock (provisional: 3 seeds
-of the others, 2 of this one on the machine of the ratios and its third elsewhere). It is
+"""The agent of the ``fast`` presets, chosen by hand by the criteria of the rule written before the curves
+(docs/performance.md, "Time to a result per learner"): of the candidates no worse per sample than SAC after
+50k samples, the one that reached the SAC quick default's final Reorient8 success in the least wall-clock.
+Provisional: the rule's own pick gives no verdict (2 seeds of this one on the machine of the ratios, its
+third elsewhere). It is
 SAC at half the paper's widths ([200, 150]) with the quick run settings (4 envs, 0.25 updates per sample):
-about 1.6x SAC's samples per second on the hand and 1.4x on the legs here (fp32 Xeon)."""
+1.56x SAC's samples per second on the hand and 1.36x on the legs (fp32 Xeon, ``learner_cost.py``)."""
 FAST_AGENT = candidate_agent(FAST_CANDIDATE)
 
 

@@ -176,8 +176,9 @@ def _match_recipe(runs: list[RunRecord]) -> str | None:
 
 
 def _match_preset(recipe: str, runs: list[RunRecord]) -> str | None:
-    """The preset whose train budget equals the SAR-RL / RL+Curr runs' samples and whose learner (and its
-    widths) is theirs: ``quick`` and ``fast`` share their budgets and differ in the learner."""
+    """The preset whose train budget equals the SAR-RL / RL+Curr runs' samples and whose learner (its widths,
+    envs and updates per sample) is theirs: ``quick`` and ``fast`` share their budgets and differ in the
+    learner; None when no preset matches."""
     targets = [r for r in runs if r.role == "target" and r.method in ("sar", "curr")]
     steps = {r.config.steps for r in targets}
     learners = {_learner(r.config.agent) for r in targets}
@@ -187,5 +188,10 @@ def _match_preset(recipe: str, runs: list[RunRecord]) -> str | None:
     return None
 
 
-def _learner(agent: AgentConfig) -> tuple[str, tuple[int, ...], tuple[int, ...]]:
-    return str(agent.algo), tuple(agent.net_arch), tuple(agent.critic_arch)
+def _learner(agent: AgentConfig) -> tuple[str, tuple[int, ...], tuple[int, ...], int, float]:
+    """What tells two presets of equal budgets apart: the learner, its widths and its run settings
+    (``paper-samples`` and ``paper`` share their train samples and differ in envs and updates per sample)."""
+    return (
+        str(agent.algo), tuple(agent.net_arch), tuple(agent.critic_arch), agent.n_envs,
+        float(agent.updates_per_step),
+    )  # fmt: skip
