@@ -166,8 +166,31 @@ def test_the_estimate_takes_a_runs_speed_on_a_core_of_its_own(tmp_path):
             rows.append(f"{step},0,0.0,0.0,{step / clock:.3f},{clock:.2f}")
     (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
     hours, left, source = sweep.estimate()
-    assert left == train[0].steps - step and source.endswith("measured by 1 of its runs")
+    assert left == train[0].steps - step and "measured by 1 of its runs, none recorded on this CPU" in source
     assert hours == pytest.approx(left / 60 / 3600, rel=1e-3)  # not 2.5, nor a mean dragged down to ~13
+
+
+def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
+    """A campaign resumed on a new machine has runs of the old one (sessions.jsonl names each one's CPU)."""
+    import json
+
+    from sar.provenance import SESSIONS_FILE, machine
+
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0, 1], "runs": [entry]}, out=tmp_path))
+    train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
+    start = train[0].config.agent.learning_starts
+    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
+    for phase, speed, cpu in ((train[0], 60, "Intel Xeon of old"), (train[1], 120, machine()["cpu"])):
+        run = Path(phase.run_dir)
+        run.mkdir(parents=True)
+        rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
+        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
+        session = {"from_step": 0, "software": {}, "machine": {"cpu": cpu, "isa": []}}
+        (run / SESSIONS_FILE).write_text(json.dumps(session) + "\n")
+    hours, left, source = sweep.estimate()
+    assert f"measured by 1 of its runs on this CPU ({machine()['cpu']})" in source
+    assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)  # this CPU's 120, not the mean with 60
 
 
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):

@@ -24,6 +24,7 @@ from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
 from sar.experiments.scheduler import Outcome, cannot_start_line, read_attempts, schedule
 from sar.files import read_table
+from sar.provenance import machine, read_sessions
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
     Resources,
@@ -130,13 +131,25 @@ class Sweep:
         this sweep's own runs on a core of their own (:func:`_measured_sps`; by env, else over all of them),
         else :data:`ASSUMED_UPDATES_PER_S`; as updates per second, so that a run's speed carries over to a
         preset with other updates per sample (``paper``'s one against ``quick``'s 0.25). Evaluations,
-        recordings and fits are not counted: on a shared core the wall-clock is longer than these hours."""
+        recordings and fits are not counted: on a shared core the wall-clock is longer than these hours.
+        Runs whose every session (``sessions.jsonl``, :mod:`sar.provenance`) ran on this machine's CPU model
+        are preferred when there are any: a campaign resumed on a new machine has runs of the old one,
+        whose speed can be half or twice this one's."""
+        here = machine()["cpu"]
         measured: dict[str, list[float]] = {}  # updates per second, by env
+        measured_here: dict[str, list[float]] = {}
         for phase in self.phases:
             if isinstance(phase, TrainPhase):
                 sps = _measured_sps(phase)
                 if sps:
-                    measured.setdefault(phase.config.env_id, []).append(sps * _updates_per_sample(phase))
+                    ups = sps * _updates_per_sample(phase)
+                    measured.setdefault(phase.config.env_id, []).append(ups)
+                    sessions = read_sessions(phase.run_dir)
+                    if sessions and all(s.get("machine", {}).get("cpu") == here for s in sessions):
+                        measured_here.setdefault(phase.config.env_id, []).append(ups)
+        elsewhere = sum(len(v) for v in measured.values())
+        if measured_here:
+            measured = measured_here
         everything = [v for values in measured.values() for v in values]
         seconds, left = 0.0, 0
         for phase in self.phases:
@@ -145,11 +158,18 @@ class Sweep:
                 speeds = measured.get(phase.config.env_id) or everything or [ASSUMED_UPDATES_PER_S]
                 seconds += rest * _updates_per_sample(phase) / (sum(speeds) / len(speeds))
                 left += rest
-        source = (
-            f"speeds on a core of their own, measured by {len(everything)} of its runs"
-            if everything
-            else f"assumed {ASSUMED_UPDATES_PER_S:g} updates/s per core"
-        )
+        if measured_here:
+            source = (
+                f"speeds on a core of their own, measured by {len(everything)} of its runs on this CPU "
+                f"({here})"
+            )
+        elif everything:
+            source = (
+                f"speeds on a core of their own, measured by {elsewhere} of its runs, none recorded on this "
+                f"CPU ({here}): a machine of another speed makes this off"
+            )
+        else:
+            source = f"assumed {ASSUMED_UPDATES_PER_S:g} updates/s per core"
         return seconds / 3600, left, source
 
     def default_jobs(self) -> int:
