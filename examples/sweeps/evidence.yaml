@@ -4,6 +4,13 @@
 #   nohup nice -n 19 sar sweep examples/sweeps/evidence.yaml --jobs 2 >> ~/sar-results/evidence.log 2>&1 &
 #                                                          # nice: foreground work beside it keeps its speed
 #   kill -INT <pid>                                        # stops cleanly: running phases checkpoint
+# On a new machine (an empty ~/sar-results): install the campaign's stack, then seed the results folder
+# from the exports, which keeps every finished phase (docs/results.md); RL+Curr of a seed whose play
+# weights are gone is named by the dry run, with what to delete to train its play again:
+#   pip install torch==2.13.0 -c examples/sweeps/evidence-constraints.txt -e '.[dev]'
+#   mkdir -p ~/sar-results/locomotion/quick ~/sar-results/reorient/quick
+#   cp -r docs/results/locomotion-quick/. ~/sar-results/locomotion/quick/
+#   cp -r docs/results/reorient-quick-campaign/. ~/sar-results/reorient/quick/
 # Presets are never changed mid-campaign (rerun what used an old one). All runs are SAC as the presets ship
 # it. Estimated cost (the quick agent at ~120 samples/s per core, evaluations extra): item 1 ~3.5, item 2
 # ~12, item 3 ~18, item 4 ~14, item 5 ~17 core-hours; about 65 core-hours in all.
