@@ -41,6 +41,12 @@ runs:
     seeds: [0, 1, 2]
     methods: [sar]
     transfer: false
+  # then SAR-RL's few-shot real-object runs (100k samples each, the shortest), before RL-E2E's (350k)
+  # (added 2026-12-17, mid-item: the same runs, in another order)
+  - experiment: reorient
+    preset: quick
+    seeds: [0, 1, 2]
+    methods: [sar]
   - experiment: reorient
     preset: quick
     seeds: [0, 1, 2]
