@@ -105,10 +105,9 @@ def resolve_device(device: str) -> str:
 
 
 def _cpu_bf16_flags() -> list[str]:
-    try:
-        flags = Path("/proc/cpuinfo").read_text().split()
-    except OSError:
-        return []
+    from sar.provenance import cpu_info
+
+    flags = cpu_info()[1]
     return [flag for flag in ("amx_bf16", "avx512_bf16") if flag in flags]
 
 

@@ -55,8 +55,9 @@ def software() -> dict[str, str]:
     return versions
 
 
-def _cpuinfo() -> tuple[str, set[str]]:
-    """The CPU's model name and flags from /proc/cpuinfo (Linux); elsewhere ``platform``'s processor."""
+def cpu_info() -> tuple[str, set[str]]:
+    """The CPU's model name and flags from /proc/cpuinfo (Linux); elsewhere ``platform``'s processor and no
+    flags. Also what ``precision: auto`` reads (:func:`sar.agents.decide_precision`)."""
     try:
         text = Path("/proc/cpuinfo").read_text()
     except OSError:
@@ -75,7 +76,7 @@ def _cpuinfo() -> tuple[str, set[str]]:
 def machine() -> dict[str, Any]:
     """The host, the CPU's model, which of :data:`ISA_FLAGS` it has, the cores this process may use, and
     the OS."""
-    model, flags = _cpuinfo()
+    model, flags = cpu_info()
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {
         "host": socket.gethostname(),
