@@ -4,6 +4,8 @@
 #   nohup nice -n 19 sar sweep examples/sweeps/evidence.yaml --jobs 2 >> ~/sar-results/evidence.log 2>&1 &
 #                                                          # nice: foreground work beside it keeps its speed
 #   kill -INT <pid>                                        # stops cleanly: running phases checkpoint
+#   ... --jobs 2 --until 01:55 ...                         # or stops so by itself at the session's end,
+#                                                          # starting first what finishes by then
 # On a new machine (an empty ~/sar-results): install the campaign's stack, then seed the results folder
 # from the exports, which keeps every finished phase (docs/results.md); RL+Curr of a seed whose play
 # weights are gone is named by the dry run, with what to delete to train its play again:

@@ -594,10 +594,20 @@ def sweep(
     ] = None,
     out: Annotated[Path | None, typer.Option("--out", help="results root (overrides the file's out)")] = None,
     name: Annotated[str | None, typer.Option(help="the sweep's name (state in OUT/sweeps/NAME/)")] = None,
+    until: Annotated[
+        str | None,
+        typer.Option(
+            help="stop then, as on Ctrl-C (exit 124; the same command resumes): a time from now (2h30m, "
+            "90m), a clock time (01:55) or an ISO time; until then free cores take first what will finish"
+        ),
+    ] = None,
 ) -> None:
     """Run a grid of experiments x methods x seeds x ablation values, here or on a Ray cluster: shared play
     runs once, finished runs skipped, dead workers retried from their checkpoint, one progress line."""
+    from sar.deadline import parse_until
     from sar.sweep import Sweep, load, run_sweep
+
+    stop_at = parse_until(until) if until is not None else None  # checked before anything is planned
 
     if backend not in ("local", "ray"):
         raise SarError(f"--backend {backend!r}: choose local or ray")
@@ -615,7 +625,9 @@ def sweep(
         _echo(line)
     if dry_run:
         return
-    outcome = run_sweep(planned, backend=backend, address=address, jobs=jobs, command=_command(), echo=_echo)
+    outcome = run_sweep(
+        planned, backend=backend, address=address, jobs=jobs, command=_command(), echo=_echo, until=stop_at
+    )
     if outcome is not None and (outcome.failed or outcome.blocked):
         raise SystemExit(1)
 
@@ -939,11 +951,16 @@ def main() -> None:
     """Console entry point: a user error becomes one line on stderr and exit code 2 (:func:`user_error`
     says which are: a SarError, an OSError on a path, or a ValueError / TypeError that sar's own code
     raised); any other exception, including a ValueError from inside numpy or torch, keeps its traceback,
-    being a bug to report. Ctrl-C and a stopped run exit 130; a bad option or argument exits 2 (click)."""
+    being a bug to report. Ctrl-C and a stopped run exit 130, a sweep stopped by its ``--until`` 124; a bad
+    option or argument exits 2 (click)."""
+    from sar.deadline import DeadlineReached
     from sar.errors import RunInterrupted
 
     try:
         app()
+    except DeadlineReached as exc:  # as timeout(1): the time ran out, the work did not
+        typer.echo(f"sar: stopped: {exc}", err=True)
+        raise SystemExit(124) from None
     except RunInterrupted as exc:
         typer.echo(f"sar: interrupted: {exc}", err=True)
         raise SystemExit(130) from None

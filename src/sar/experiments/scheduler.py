@@ -28,6 +28,7 @@ from typing import Any, Protocol
 
 from tqdm.auto import tqdm
 
+from sar.deadline import Deadline, DeadlineReached
 from sar.errors import RunBusy, RunInterrupted
 from sar.experiments.phases import Phase, TrainPhase
 from sar.files import read_jsonl
@@ -329,8 +330,12 @@ def schedule(
     busy_wait_s: float = BUSY_WAIT_S,
     on_event: Callable[[str, Phase, Outcome], None] | None = None,
     priority: Mapping[Any, int] | None = None,
+    deadline: Deadline | None = None,
 ) -> Outcome:
     """Run ``phases`` on ``backend`` in dependency order and report what happened.
+
+    With a ``deadline`` (:mod:`sar.deadline`), the running phases are stopped at its time as on SIGINT, and
+    a free slot takes first a ready phase expected to finish before it, then, when none is ready, any.
 
     A phase another live process holds is not failed but waits: one whose phase lock is taken is not
     started until it is free (looked at every ``poll_s``); one whose worker found it busy (its run
@@ -340,6 +345,7 @@ def schedule(
 
     Raises:
         RunInterrupted: SIGINT / SIGTERM arrived; the running phases checkpointed and stopped.
+        DeadlineReached: the deadline came with phases left; the running ones checkpointed and stopped.
     """
     if retries < 0:
         raise ValueError(f"retries must be >= 0; got {retries}")
@@ -394,9 +400,23 @@ def schedule(
         submitted[phase.key] = phase
         notify("start", phase)
 
+    def by_fit() -> list[Phase]:
+        """``pending`` in the order free slots take it: with a deadline, those expected to finish first."""
+        if deadline is None or stop["requested"]:
+            return list(pending)
+        if backend.capacity is not None and len(submitted) >= backend.capacity:
+            return []  # no slot: spare the estimates (each reads a metrics table)
+        fitting = {p.key: deadline.fits(p) for p in pending}
+        return sorted(pending, key=lambda p: not fitting[p.key])
+
     try:
         while pending or submitted:
-            for phase in list(pending):
+            if deadline is not None and not stop["requested"] and deadline.passed():
+                tqdm.write(
+                    f"{desc}: {deadline.text} reached; running phases checkpoint first", file=sys.stderr
+                )
+                stop["requested"] = stop["deadline"] = True
+            for phase in by_fit():
                 if stop["requested"] or (backend.capacity is not None and len(submitted) >= backend.capacity):
                     break
                 needs = [n for n in phase.needs if n in keys]
@@ -420,7 +440,10 @@ def schedule(
                     if _held_elsewhere(phase):  # its lock is taken: leave it until it is free
                         wait_for(phase, f"{phase.key} is being run by another process")
                         continue
-                    tqdm.write(f"start  {label(phase)}: {phase.describe()}", file=sys.stderr)
+                    late = ""
+                    if deadline is not None and not deadline.fits(phase):
+                        late = f" (ends after {deadline.text}; nothing that ends before is ready)"
+                    tqdm.write(f"start  {label(phase)}: {phase.describe()}{late}", file=sys.stderr)
                     pending.remove(phase)
                     start(phase)
             if not submitted:
@@ -485,6 +508,8 @@ def schedule(
             latest = [f"{label(p)} {text}" for p, text in shown if text]
             queued = len(submitted) - len(running)
             waiting = f" waiting {len(outcome.waiting)}" if outcome.waiting else ""
+            if deadline is not None:
+                waiting += f" until {deadline.text}"
             bar.set_postfix_str(
                 f"done {len(finished)}/{len(phases)} running {len(running)} failed {len(outcome.failed)} "
                 f"pending {len(pending) + queued}{waiting}" + (f" | {'; '.join(latest)}" if latest else ""),
@@ -495,10 +520,10 @@ def schedule(
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     outcome.pending = list(pending)
-    if stop["requested"]:
-        stopped = RunInterrupted(
-            f"{len(pending)} phases not finished; run the same command again to resume them"
-        )
+    if stop["requested"] and (pending or not stop.get("deadline")):  # a deadline after the last: finished
+        kind = DeadlineReached if stop.get("deadline") else RunInterrupted
+        at = f" at {deadline.text}" if deadline is not None and stop.get("deadline") else ""
+        stopped = kind(f"{len(pending)} phases not finished{at}; run the same command again to resume them")
         stopped.outcome = outcome  # type: ignore[attr-defined]
         raise stopped
     return outcome

@@ -14,12 +14,14 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import yaml
 from tqdm.auto import tqdm
 
+from sar.deadline import Deadline
 from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
 from sar.experiments.scheduler import Outcome, cannot_start_line, read_attempts, schedule
@@ -126,15 +128,13 @@ class Sweep:
         index = {id(run): i for i, run in enumerate(self.spec.runs)}
         return {key: index[id(run)] for key, run in self.owner.items()}
 
-    def estimate(self) -> tuple[float, int, str]:
-        """Core-hours of training left, samples left, and where the speed came from: the speed measured by
-        this sweep's own runs on a core of their own (:func:`_measured_sps`; by env, else over all of them),
-        else :data:`ASSUMED_UPDATES_PER_S`; as updates per second, so that a run's speed carries over to a
-        preset with other updates per sample (``paper``'s one against ``quick``'s 0.25). Evaluations,
-        recordings and fits are not counted: on a shared core the wall-clock is longer than these hours.
-        Runs whose every session (``sessions.jsonl``, :mod:`sar.provenance`) ran on this machine's CPU model
-        are preferred when there are any: a campaign resumed on a new machine has runs of the old one,
-        whose speed can be half or twice this one's."""
+    def speeds(self) -> tuple[dict[str, list[float]], str]:
+        """The updates per second of its runs, by env, and where they came from: the speed measured by this
+        sweep's own runs on a core of their own (:func:`_measured_sps`), as updates per second, so that a
+        run's speed carries over to a preset with other updates per sample (``paper``'s one against
+        ``quick``'s 0.25). Runs whose every session (``sessions.jsonl``, :mod:`sar.provenance`) ran on this
+        machine's CPU model are preferred when there are any: a campaign resumed on a new machine has runs
+        of the old one, whose speed can be half or twice this one's. Under the key ``""``: all of them."""
         here = machine()["cpu"]
         measured: dict[str, list[float]] = {}  # updates per second, by env
         measured_here: dict[str, list[float]] = {}
@@ -151,13 +151,6 @@ class Sweep:
         if measured_here:
             measured = measured_here
         everything = [v for values in measured.values() for v in values]
-        seconds, left = 0.0, 0
-        for phase in self.phases:
-            if isinstance(phase, TrainPhase) and not phase.done():
-                rest = max(0, phase.steps - phase.steps_done())
-                speeds = measured.get(phase.config.env_id) or everything or [ASSUMED_UPDATES_PER_S]
-                seconds += rest * _updates_per_sample(phase) / (sum(speeds) / len(speeds))
-                left += rest
         if measured_here:
             source = (
                 f"speeds on a core of their own, measured by {len(everything)} of its runs on this CPU "
@@ -170,7 +163,34 @@ class Sweep:
             )
         else:
             source = f"assumed {ASSUMED_UPDATES_PER_S:g} updates/s per core"
+        return {**measured, "": everything or [ASSUMED_UPDATES_PER_S]}, source
+
+    @staticmethod
+    def seconds_left(phase: Phase, speeds: dict[str, list[float]]) -> float | None:
+        """Training seconds ``phase`` still needs on a core of its own at ``speeds`` (:meth:`speeds`); None
+        for a phase that trains nothing (evaluations, recordings and fits are not estimated)."""
+        if not isinstance(phase, TrainPhase):
+            return None
+        rest = 0 if phase.done() else max(0, phase.steps - phase.steps_done())
+        ups = speeds.get(phase.config.env_id) or speeds[""]
+        return rest * _updates_per_sample(phase) / (sum(ups) / len(ups))
+
+    def estimate(self) -> tuple[float, int, str]:
+        """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`), samples left, and where the
+        speed came from. Evaluations, recordings and fits are not counted: on a shared core the wall-clock
+        is longer than these hours."""
+        speeds, source = self.speeds()
+        seconds, left = 0.0, 0
+        for phase in self.phases:
+            if isinstance(phase, TrainPhase) and not phase.done():
+                seconds += self.seconds_left(phase, speeds) or 0.0
+                left += max(0, phase.steps - phase.steps_done())
         return seconds / 3600, left, source
+
+    def deadline(self, at: datetime) -> Deadline:
+        """A :class:`sar.deadline.Deadline` at ``at`` whose estimates use the speeds measured now."""
+        speeds, _ = self.speeds()
+        return Deadline(at, lambda phase: self.seconds_left(phase, speeds))
 
     def default_jobs(self) -> int:
         """Local runs at once: this machine's CPUs over the CPUs one training run asks for."""
@@ -189,6 +209,7 @@ class Sweep:
         ]
         hours, left, source = self.estimate()
         lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours ({source})")
+        speeds, _ = self.speeds()
         for phase in self.phases:
             res = self.resources[phase.key]
             needs = [self.label(_Key(n)) for n in phase.needs]
@@ -196,7 +217,11 @@ class Sweep:
             ask = f"{res.cpus:g} CPU" + (f", {res.gpus:g} GPU" if res.gpus else "")
             if res.prefer:
                 ask += f", on Ray preferring {prefer_text(res.prefer)}"
-            lines.append(f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()} [{ask}]{after}")
+            seconds = None if phase.done() else self.seconds_left(phase, speeds)
+            eta = f" (~{_duration_text(seconds)} left)" if seconds else ""
+            lines.append(
+                f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()}{eta} [{ask}]{after}"
+            )
             if note := cannot_start_line(phase):
                 lines.append(note)
         return lines
@@ -260,6 +285,12 @@ class Sweep:
         return list(groups)
 
 
+def _duration_text(seconds: float) -> str:
+    """``1 h 05 min`` / ``42 min``: a phase's estimated training time left, as the plan prints it."""
+    minutes = max(1, round(seconds / 60))
+    return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"
+
+
 def _plural(n: int, one: str, many: str) -> str:
     return f"{n} {one if n == 1 else many}"
 
@@ -293,12 +324,15 @@ def run_sweep(
     command: str,
     echo: Callable[[str], None],
     poll_s: float = 1.0,
+    until: datetime | None = None,
 ) -> Outcome | None:
     """Run what is not done and write status.json; returns None (and writes nothing) when everything
     already was. On Ray the results root must be absolute (workers have other working directories).
+    ``until``: stop then, and before it start first what is expected to finish (:mod:`sar.deadline`).
 
     Raises:
         RunInterrupted: SIGINT / SIGTERM; the running phases checkpointed (the next invocation resumes).
+        DeadlineReached: ``until`` came with phases left; the same (the next invocation resumes).
     """
     spec = sweep.spec
     if backend == "ray" and not spec.out.is_absolute():
@@ -310,14 +344,20 @@ def run_sweep(
         return None
     with _sweep_lock(spec):
         (spec.state_dir / "spec.yaml").write_text(yaml.safe_dump(spec.to_dict(), sort_keys=False))
+        deadline = sweep.deadline(until) if until is not None else None
+        if deadline is not None:
+            echo(
+                f"sweep {spec.name}: stops at {deadline.text} (running phases checkpoint); until then a free "
+                "core takes first what is expected to finish by then"
+            )
         if backend == "ray":
-            outcome = _on_ray(sweep, address, poll_s, echo)
+            outcome = _on_ray(sweep, address, poll_s, echo, deadline)
         else:
             from sar.experiments.runner import LocalBackend
 
             jobs = jobs or sweep.default_jobs()
             echo(f"sweep {spec.name}: local backend, {jobs} at once")
-            outcome = _scheduled(sweep, LocalBackend(jobs), poll_s, backend)
+            outcome = _scheduled(sweep, LocalBackend(jobs), poll_s, backend, deadline)
         sweep.write_summaries(command)
         status = sweep.write_status(outcome, backend)
     for line in sweep.table(outcome):
@@ -329,7 +369,7 @@ def run_sweep(
     return outcome
 
 
-def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str) -> Outcome:
+def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str, deadline: Deadline | None) -> Outcome:
     try:
         return schedule(
             sweep.phases,
@@ -339,13 +379,16 @@ def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str) -> Outcome:
             retries=sweep.spec.retries,
             poll_s=poll_s,
             priority=sweep.priority(),
+            deadline=deadline,
         )
     except RunInterrupted as stopped:
         sweep.write_status(getattr(stopped, "outcome", None), name)
         raise
 
 
-def _on_ray(sweep: Sweep, address: str | None, poll_s: float, echo: Callable[[str], None]) -> Outcome:
+def _on_ray(
+    sweep: Sweep, address: str | None, poll_s: float, echo: Callable[[str], None], deadline: Deadline | None
+) -> Outcome:
     from sar.sweep.raybackend import RayBackend, check_nodes, connect
 
     ray = connect(address)
@@ -372,7 +415,7 @@ def _on_ray(sweep: Sweep, address: str | None, poll_s: float, echo: Callable[[st
             tqdm.write(line, file=sys.stderr)
 
         backend = RayBackend(ray, lambda p: sweep.resources[p.key], sweep.label, echo=said)
-        return _scheduled(sweep, backend, poll_s, "ray")
+        return _scheduled(sweep, backend, poll_s, "ray", deadline)
     finally:
         ray.shutdown()
 

@@ -1,0 +1,173 @@
+"""``sar sweep --until``: a time to stop by, and what free cores take first before it (sar.deadline)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from datetime import datetime, timedelta
+from pathlib import Path
+
+import pytest
+
+from sar.deadline import Deadline, DeadlineReached, parse_until
+from sar.errors import RunInterrupted, SarError
+from sar.experiments.phases import FilePhase
+from sar.files import write_text_atomically
+
+NOW = datetime(2026, 12, 18, 23, 30, 0).astimezone()
+
+
+@pytest.mark.parametrize(
+    ("text", "after"),
+    [
+        ("90m", timedelta(minutes=90)),
+        ("2h30m", timedelta(hours=2, minutes=30)),
+        ("1.5h", timedelta(hours=1, minutes=30)),
+        ("45s", timedelta(seconds=45)),
+        ("1h0m10s", timedelta(hours=1, seconds=10)),
+        ("0s", timedelta(0)),
+    ],
+)
+def test_a_time_from_now(text, after):
+    assert parse_until(text, NOW) == NOW + after
+
+
+def test_a_clock_time_is_its_next_occurrence():
+    assert parse_until("23:45", NOW) == NOW.replace(minute=45)  # later today
+    tomorrow = parse_until("01:55", NOW)  # past midnight: tomorrow
+    assert tomorrow == (NOW + timedelta(days=1)).replace(hour=1, minute=55)
+    assert parse_until("23:30", NOW) == NOW + timedelta(days=1)  # now itself has passed
+
+
+def test_an_iso_time_in_the_future_and_one_that_has_passed():
+    assert parse_until("2026-12-19T01:55", NOW) == datetime(2026, 12, 19, 1, 55).astimezone()
+    with pytest.raises(SarError, match="that time has passed"):
+        parse_until("2026-12-18T01:55", NOW)
+
+
+@pytest.mark.parametrize("text", ["soon", "", "25:00", "12:75", "90", "1d", "m"])
+def test_anything_else_is_refused_with_the_forms_it_takes(text):
+    with pytest.raises(SarError, match=r"--until") as refused:
+        parse_until(text, NOW)
+    assert "\n" not in str(refused.value)
+
+
+def test_a_phase_fits_when_its_time_left_with_the_margin_ends_before_the_deadline():
+    clock = {"now": NOW.timestamp()}
+    needs = {"short": 600.0, "long": 3100.0, "eval": None}
+    deadline = Deadline(NOW + timedelta(hours=1), lambda name: needs[name], lambda: clock["now"])
+    assert deadline.fits("short") and deadline.fits("eval") and not deadline.fits("long")  # 1.2 x 3100 > 3600
+    assert not deadline.passed()
+    clock["now"] += 3600 - 700  # 700 s left: 1.2 x 600 = 720 s no longer fits
+    assert not deadline.fits("short") and deadline.fits("eval")
+    clock["now"] += 700
+    assert deadline.passed()
+
+
+# ---------------------------------------------------------------- in the scheduler, with real workers
+@dataclasses.dataclass(frozen=True)
+class TimedPhase(FilePhase):
+    """A phase of ``steps`` samples whose estimate (``need_s``) the test sets; writes its key at once."""
+
+    need_s: float = 0.0
+
+    def run(self) -> None:
+        self.key.parent.mkdir(parents=True, exist_ok=True)
+        self.key.write_text("done")
+
+
+@dataclasses.dataclass(frozen=True)
+class StopPhase(TimedPhase):
+    """Says it started, then waits until told to stop (SIGTERM), checkpoints and says so, as a run does."""
+
+    def run(self) -> None:
+        def stop(signum, frame):
+            write_text_atomically(self.key.parent / "checkpointed", "SIGTERM")
+            raise RunInterrupted("checkpointed")
+
+        signal.signal(signal.SIGTERM, stop)
+        self.key.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomically(self.key.parent / "started", str(os.getpid()))
+        while True:
+            time.sleep(0.05)
+
+
+def test_a_free_core_takes_first_what_finishes_before_the_deadline(tmp_path, capsys):
+    from sar.experiments.runner import LocalBackend
+    from sar.experiments.scheduler import schedule
+
+    long = TimedPhase(tmp_path / "long" / "out", steps=300_000, need_s=3 * 3600)
+    short = TimedPhase(tmp_path / "short" / "out", steps=100_000, need_s=600)
+    started = []
+
+    def on_event(event, phase, outcome):
+        if event == "start":
+            started.append(phase.key)
+
+    deadline = Deadline(datetime.now().astimezone() + timedelta(hours=1), lambda p: p.need_s)
+    outcome = schedule(
+        [long, short], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, on_event=on_event,
+        deadline=deadline,
+    )  # fmt: skip
+    assert started == [short.key, long.key]  # without a deadline the longer critical path goes first
+    assert {p.key for p in outcome.done} == {long.key, short.key}
+    said = capsys.readouterr().err
+    assert f"ends after {deadline.text}; nothing that ends before is ready" in said
+    assert said.count("ends after") == 1  # said of the long one only
+    started.clear()
+    for phase in (long, short):
+        phase.key.unlink()
+    schedule([long, short], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, on_event=on_event)
+    assert started == [long.key, short.key]
+
+
+def test_at_the_deadline_running_phases_checkpoint_and_the_rest_wait(tmp_path):
+    from sar.experiments.runner import LocalBackend
+    from sar.experiments.scheduler import read_attempts, schedule
+
+    running = StopPhase(tmp_path / "running" / "out", steps=1000, need_s=60)
+    later = TimedPhase(tmp_path / "later" / "out", needs=(running.key,), steps=1000, need_s=60)
+    at = datetime.now().astimezone() + timedelta(hours=1)
+
+    def clock() -> float:  # the deadline comes once the first phase has started: an event, not a wait
+        return at.timestamp() + (1 if (running.key.parent / "started").is_file() else -3600)
+
+    with pytest.raises(DeadlineReached, match=r"2 phases not finished at .*run the same command again"):
+        schedule(
+            [running, later], LocalBackend(1), retries=3, poll_s=0.05, show_bar=False,
+            deadline=Deadline(at, lambda p: p.need_s, clock),
+        )  # fmt: skip
+    assert (running.key.parent / "checkpointed").read_text() == "SIGTERM"
+    ends = [r["ending"] for r in read_attempts(running) if r["event"] == "end"]
+    assert ends == ["interrupted"]  # stopped, not retried
+    assert not later.key.parent.exists()  # never started
+
+
+def test_sar_sweep_until_stops_before_starting_and_refuses_a_bad_time(tmp_path):
+    example = Path(__file__).parents[1] / "examples" / "sweeps" / "smoke.yaml"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [os.environ.get("PYTHONPATH")]))}
+
+    def sar(*args: str) -> subprocess.CompletedProcess:
+        command = [sys.executable, "-m", "sar.cli", "sweep", str(example), "--out", str(tmp_path), *args]
+        return subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
+
+    bad = sar("--until", "soon")
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert bad.stderr.strip().splitlines() == [
+        "sar: error: --until 'soon': give a time from now (90m, 2h30m), a clock time (01:55) or an ISO date "
+        "and time (2026-12-19T01:55)"
+    ]
+    now = sar("--until", "0s")  # already come: nothing starts, the state says what is left
+    assert now.returncode == 124, now.stderr
+    assert "reached; running phases checkpoint first" in now.stderr
+    assert "sar: stopped:" in now.stderr and "run the same command again to resume them" in now.stderr
+    assert "start " not in now.stderr
+    status = json.loads(next((tmp_path / "sweeps").glob("*/status.json")).read_text())
+    assert {p["status"] for p in status["phases"]} == {"pending"}
+    plan = sar("--until", "2h", "--dry-run")
+    assert plan.returncode == 0 and "min left) [1 CPU]" in plan.stdout  # each training phase's estimate
