@@ -16,6 +16,7 @@ from sar.report.claims import (
     as_markdown,
     claims_table,
     evaluate_claim,
+    into_document,
     split_superseded,
     untested,
     verdict,
@@ -128,6 +129,48 @@ def test_the_committed_results_in_the_claims_table(legacy_results):
     assert {c.key for c in untested(rows)} == {"legs-flat", "legs-rough", "legs-transfer"}
     text = as_markdown(rows)
     assert "Verdict rule" in text and "Not tested yet" in text and "MyoLegs on flat ground" in text
+
+
+def test_the_table_goes_between_its_two_lines_and_nowhere_else():
+    doc = "# Results\n\n<!-- sar claims: begin -->\nold table\n<!-- sar claims: end -->\n\nmore\n"
+    assert into_document(doc, "| new |\n", "r.md") == doc.replace("old table", "| new |")
+    assert into_document(into_document(doc, "| new |", "r.md"), "| new |", "r.md") == doc.replace(
+        "old table", "| new |"
+    )  # idempotent
+    for bad in ("# Results\n", doc + "<!-- sar claims: begin -->\n", doc.replace("begin", "end")):
+        with pytest.raises(SarError, match=r"r\.md needs one claims block"):
+            into_document(bad, "| new |", "r.md")
+
+
+def test_docs_results_md_holds_the_table_of_the_committed_results(tmp_path):
+    """The claims table in docs/results.md is what `sar claims docs/results` gives: an export that changes
+    a verdict without the document following fails here; and the command's --into / --check."""
+    import shutil
+    import subprocess
+    import sys
+
+    root = Path(__file__).parents[1]
+
+    def claims(*args: str) -> subprocess.CompletedProcess:
+        command = [sys.executable, "-m", "sar.cli", "claims", str(root / "docs/results"), *args]
+        return subprocess.run(command, capture_output=True, text=True, timeout=600)
+
+    current = claims("--into", str(root / "docs/results.md"), "--check")
+    assert current.returncode == 0, current.stderr + "\n(run: sar claims docs/results --into docs/results.md)"
+    stale = tmp_path / "results.md"
+    shutil.copy(root / "docs/results.md", stale)
+    text = stale.read_text()
+    stale.write_text(text.replace("| claim | paper |", "| claim | the paper |", 1))
+    refused = claims("--into", str(stale), "--check")
+    assert refused.returncode == 1 and "is not what" in refused.stderr and stale.read_text() != text
+    written = claims("--into", str(stale))
+    assert written.returncode == 0 and "claims table updated" in written.stdout and stale.read_text() == text
+    lone = claims("--check")
+    assert (
+        lone.returncode == 2
+        and lone.stderr.strip()
+        == "sar: error: --check goes with --into FILE: the document whose table to check"
+    )
 
 
 def test_an_evaluation_of_one_repeated_episode_is_said_to_have_no_interval(tmp_path):

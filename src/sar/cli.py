@@ -650,15 +650,48 @@ def report(
 @app.command()
 def claims(
     results: Annotated[Path, typer.Argument(help="results folder: the --out of `sar run`, or docs/results")],
+    into: Annotated[
+        Path | None,
+        typer.Option(
+            help="write the table into this Markdown file, between its lines <!-- sar claims: begin --> "
+            "and <!-- sar claims: end -->, instead of printing it"
+        ),
+    ] = None,
+    check: Annotated[
+        bool, typer.Option(help="with --into: write nothing; exit 1 if the file's table is not today's")
+    ] = False,
 ) -> None:
     """Print the paper's headline claims against what RESULTS measured, as a Markdown table: each with the
     paper's numbers, ours with 95% intervals, seeds and budget, and a verdict by the rule printed under it
     (docs/results.md)."""
-    from sar.report.claims import as_markdown, claims_table, split_superseded
+    from sar.files import write_text_atomically
+    from sar.report.claims import as_markdown, claims_table, into_document, split_superseded
     from sar.report.collect import find_experiments
 
+    if check and into is None:
+        raise SarError("--check goes with --into FILE: the document whose table to check")
+    if into is not None and not into.is_file():
+        raise SarError(f"--into {into}: no such file; give the Markdown file that holds the claims block")
     experiments = find_experiments(results)
-    _echo(as_markdown(*split_superseded(claims_table(experiments), experiments)).rstrip())
+    table = as_markdown(*split_superseded(claims_table(experiments), experiments)).rstrip()
+    if into is None:
+        _echo(table)
+        return
+    text = into.read_text()
+    updated = into_document(text, table, str(into))
+    if check:
+        if updated != text:
+            typer.echo(
+                f"{into}: its claims table is not what {results} gives now; run `sar claims {results} "
+                f"--into {into}`",
+                err=True,
+            )
+            raise SystemExit(1)
+        _echo(f"{into}: its claims table is what {results} gives now")
+        return
+    if updated != text:
+        write_text_atomically(into, updated)
+    _echo(f"{into}: claims table {'updated' if updated != text else 'already current'}")
 
 
 def _eval_exported(path: Path, envs: list[str] | None, episodes: int, seed: int) -> None:

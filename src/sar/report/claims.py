@@ -603,3 +603,27 @@ def as_markdown(rows: Sequence[ClaimRow], earlier: Sequence[ClaimRow] = ()) -> s
 
 def page_rows(rows: Sequence[ClaimRow]) -> list[dict[str, Any]]:
     return [r.cells() for r in rows]
+
+
+BLOCK_BEGIN = "<!-- sar claims: begin -->"
+BLOCK_END = "<!-- sar claims: end -->"
+"""The lines around the table in a document that ``sar claims RESULTS --into FILE`` keeps up to date."""
+
+
+def into_document(text: str, table: str, where: str) -> str:
+    """``text`` with the lines between :data:`BLOCK_BEGIN` and :data:`BLOCK_END` replaced by ``table``
+    (``where``: the document's name, for the error).
+
+    Raises:
+        SarError: the document has no such block, or more than one.
+    """
+    lines = text.splitlines(keepends=True)
+    begins = [i for i, line in enumerate(lines) if line.strip() == BLOCK_BEGIN]
+    ends = [i for i, line in enumerate(lines) if line.strip() == BLOCK_END]
+    if len(begins) != 1 or len(ends) != 1 or ends[0] < begins[0]:
+        raise SarError(
+            f"{where} needs one claims block, a line {BLOCK_BEGIN} then a line {BLOCK_END} where the table "
+            f"goes (found {len(begins)} and {len(ends)})"
+        )
+    block = table.rstrip("\n") + "\n"
+    return "".join([*lines[: begins[0] + 1], block, *lines[ends[0] :]])
