@@ -124,6 +124,14 @@ def test_a_free_core_takes_first_what_finishes_before_the_deadline(tmp_path, cap
         phase.key.unlink()
     schedule([long, short], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, on_event=on_event)
     assert started == [long.key, short.key]
+    started.clear()
+    for phase in (long, short):  # a sweep's order: file stays first: an earlier entry's long run goes first
+        phase.key.unlink()
+    schedule(
+        [long, short], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, on_event=on_event,
+        deadline=deadline, priority={long.key: 0, short.key: 1},
+    )  # fmt: skip
+    assert started == [long.key, short.key]
 
 
 def test_at_the_deadline_running_phases_checkpoint_and_the_rest_wait(tmp_path):

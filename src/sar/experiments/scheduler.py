@@ -335,7 +335,8 @@ def schedule(
     """Run ``phases`` on ``backend`` in dependency order and report what happened.
 
     With a ``deadline`` (:mod:`sar.deadline`), the running phases are stopped at its time as on SIGINT, and
-    a free slot takes first a ready phase expected to finish before it, then, when none is ready, any.
+    a free slot takes first, among the ready phases of one ``priority`` rank, one expected to finish before
+    it, then, when none is ready, any.
 
     A phase another live process holds is not failed but waits: one whose phase lock is taken is not
     started until it is free (looked at every ``poll_s``); one whose worker found it busy (its run
@@ -400,14 +401,19 @@ def schedule(
         submitted[phase.key] = phase
         notify("start", phase)
 
+    rank = priority or {}
+
     def by_fit() -> list[Phase]:
-        """``pending`` in the order free slots take it: with a deadline, those expected to finish first."""
+        """``pending`` in the order free slots take it: with a deadline, within each rank of
+        :func:`critical_path_order` (bookkeeping, then training by ``priority``), those expected to finish
+        first. A sweep's file order stays the user's: a later entry's run that fits does not go before an
+        earlier entry's that does not."""
         if deadline is None or stop["requested"]:
             return list(pending)
         if backend.capacity is not None and len(submitted) >= backend.capacity:
             return []  # no slot: spare the estimates (each reads a metrics table)
         fitting = {p.key: deadline.fits(p) for p in pending}
-        return sorted(pending, key=lambda p: not fitting[p.key])
+        return sorted(pending, key=lambda p: (p.steps > 0, rank.get(p.key, 0), not fitting[p.key]))
 
     try:
         while pending or submitted:
