@@ -165,6 +165,8 @@ def test_the_estimate_takes_a_runs_speed_on_a_core_of_its_own(tmp_path):
             step, clock = step + 1000, clock + 1000 / speed
             rows.append(f"{step},0,0.0,0.0,{step / clock:.3f},{clock:.2f}")
     (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
+    (run / "checkpoint").mkdir()  # a run stopped after its last checkpoint (without one it starts over)
+    (run / "checkpoint" / "state.json").write_text(f'{{"num_timesteps": {step - 3000}}}')
     hours, left, source = sweep.estimate()
     assert left == train[0].steps - step and "measured by 1 of its runs, none recorded on this CPU" in source
     assert hours == pytest.approx(left / 60 / 3600, rel=1e-3)  # not 2.5, nor a mean dragged down to ~13
@@ -191,6 +193,34 @@ def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
     hours, left, source = sweep.estimate()
     assert f"measured by 1 of its runs on this CPU ({machine()['cpu']})" in source
     assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)  # this CPU's 120, not the mean with 60
+
+
+def test_a_run_set_to_train_again_counts_from_zero_whatever_its_old_table_says(tmp_path):
+    """A results folder seeded from the exports, with a play run's done.json deleted to train it again (its
+    weights are gone): its metrics.csv runs to the end, and it starts over."""
+    import json
+
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0], "runs": [entry]}, out=tmp_path))
+    (phase,) = [p for p in sweep.phases if isinstance(p, TrainPhase)]
+    run = Path(phase.run_dir)
+    run.mkdir(parents=True)
+    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
+
+    def table(last: int) -> None:
+        rows = [f"{step},0,0.0,0.0,100.0,{step / 100:.1f}" for step in range(1000, last + 1, 1000)]
+        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
+
+    table(phase.steps)  # the old run's whole table, no checkpoint: it starts over
+    assert phase.steps_done() == 0 and sweep.estimate()[1] == phase.steps
+    assert sweep.state(phase) == "todo"
+    every = phase.config.checkpoint_every
+    table(every)  # a live run before its first checkpoint (or one that died there): its rows count
+    assert phase.steps_done() == every
+    table(4 * every)  # with a checkpoint, the rows are the run's own: it resumes there
+    (run / "checkpoint").mkdir()
+    (run / "checkpoint" / "state.json").write_text(json.dumps({"num_timesteps": 3 * every}))
+    assert phase.steps_done() == 4 * every and sweep.state(phase) == "resume"
 
 
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):

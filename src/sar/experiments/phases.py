@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sar.checkpoints import checkpoint_step
 from sar.files import last_row, write_json_atomically
 from sar.runconfig import Method, TrainConfig
 from sar.tasks import task_for_env
@@ -34,6 +35,12 @@ def weights_gone(run_dir: Path, why: str) -> str | None:
         f"{run_dir} is finished but its weights are not here (exported results keep none), and {why}; "
         f"delete {Path(run_dir) / 'done.json'} to train it again (what was made from it stays as it is)"
     )
+
+
+STALE_ROWS = 1.5
+"""A run with metrics rows past this many ``checkpoint_every`` and no checkpoint starts over (its rows are
+old): the first checkpoint is written when the first ``checkpoint_every`` samples are done, a row or two
+after they are logged."""
 
 
 @dataclass(frozen=True)
@@ -71,13 +78,20 @@ class TrainPhase:
         return last_row(Path(self.run_dir) / "metrics.csv")
 
     def steps_done(self) -> int:
-        """Samples done so far, from the last row of metrics.csv (0 before the first episodes)."""
+        """Samples done so far, from the last row of metrics.csv (0 before the first episodes). Rows well
+        past the first checkpoint in a run that has none are left from before, and the run starts over:
+        an exported run whose done.json was deleted to train it again (its table runs to the end), or one
+        whose checkpoints were lost; counted as done, they made the plan's estimate, the progress line and
+        the order of ready phases take a run that starts at 0 as nearly finished."""
         if self.done():
             return self.config.steps
         try:
-            return int(float(self._last_row().get("step", 0)))
+            step = int(float(self._last_row().get("step", 0)))
         except ValueError:
             return 0
+        if step > STALE_ROWS * self.config.checkpoint_every and checkpoint_step(Path(self.run_dir)) is None:
+            return 0
+        return step
 
     def cannot_start(self) -> str | None:
         """RL+Curr continues its play run's final policy and replay buffer: see :func:`weights_gone`."""
