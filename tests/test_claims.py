@@ -137,40 +137,56 @@ def test_the_table_goes_between_its_two_lines_and_nowhere_else():
     assert into_document(into_document(doc, "| new |", "r.md"), "| new |", "r.md") == doc.replace(
         "old table", "| new |"
     )  # idempotent
-    for bad in ("# Results\n", doc + "<!-- sar claims: begin -->\n", doc.replace("begin", "end")):
+    swapped = "<!-- sar claims: end -->\n<!-- sar claims: begin -->\n"
+    for bad in ("# Results\n", doc + "<!-- sar claims: begin -->\n", doc.replace("begin", "end"), swapped):
         with pytest.raises(SarError, match=r"r\.md needs one claims block"):
             into_document(bad, "| new |", "r.md")
 
 
-def test_docs_results_md_holds_the_table_of_the_committed_results(tmp_path):
-    """The claims table in docs/results.md is what `sar claims docs/results` gives: an export that changes
-    a verdict without the document following fails here; and the command's --into / --check."""
-    import shutil
+def test_docs_results_md_holds_the_table_of_the_committed_results():
+    """The claims table in docs/results.md is what `sar claims docs/results` gives: an export that changes a
+    row without the document following (`sar claims docs/results --into docs/results.md`) fails here."""
+    root = Path(__file__).parents[1]
+    if not (root / "docs/results").is_dir():
+        pytest.skip("no docs/results here (an installed package without the repository's docs)")
+    experiments = find_experiments(root / "docs/results")
+    table = as_markdown(*split_superseded(claims_table(experiments), experiments)).rstrip()
+    text = (root / "docs/results.md").read_text(encoding="utf-8")
+    assert into_document(text, table, "docs/results.md") == text, (
+        "docs/results.md's claims table is stale: run `sar claims docs/results --into docs/results.md`"
+    )
+
+
+def test_sar_claims_into_a_document_and_its_check(tmp_path):
     import subprocess
     import sys
 
-    root = Path(__file__).parents[1]
+    results = tmp_path / "results"
+    results.mkdir()  # no experiments: the table says every claim is untested
+    doc = tmp_path / "notes.md"
+    doc.write_text("# Notes\n\n<!-- sar claims: begin -->\n<!-- sar claims: end -->\n\nmine\n")
 
     def claims(*args: str) -> subprocess.CompletedProcess:
-        command = [sys.executable, "-m", "sar.cli", "claims", str(root / "docs/results"), *args]
+        command = [sys.executable, "-m", "sar.cli", "claims", str(results), *args]
         return subprocess.run(command, capture_output=True, text=True, timeout=600)
 
-    current = claims("--into", str(root / "docs/results.md"), "--check")
-    assert current.returncode == 0, current.stderr + "\n(run: sar claims docs/results --into docs/results.md)"
-    stale = tmp_path / "results.md"
-    shutil.copy(root / "docs/results.md", stale)
-    text = stale.read_text()
-    stale.write_text(text.replace("| claim | paper |", "| claim | the paper |", 1))
-    refused = claims("--into", str(stale), "--check")
-    assert refused.returncode == 1 and "is not what" in refused.stderr and stale.read_text() != text
-    written = claims("--into", str(stale))
-    assert written.returncode == 0 and "claims table updated" in written.stdout and stale.read_text() == text
+    stale = claims("--into", str(doc), "--check")
+    assert stale.returncode == 1 and "is not what" in stale.stderr and "--into" in stale.stderr
+    written = claims("--into", str(doc))
+    assert written.returncode == 0 and "claims table updated" in written.stdout
+    text = doc.read_text()
+    assert "Not tested yet" in text and text.startswith("# Notes\n\n<!-- sar claims: begin -->\n")
+    assert text.endswith("<!-- sar claims: end -->\n\nmine\n")
+    assert claims("--into", str(doc), "--check").returncode == 0
     lone = claims("--check")
-    assert (
-        lone.returncode == 2
-        and lone.stderr.strip()
-        == "sar: error: --check goes with --into FILE: the document whose table to check"
+    assert lone.returncode == 2
+    assert lone.stderr.strip() == (
+        "sar: error: --check goes with --into FILE: the document whose table to check"
     )
+    bare = tmp_path / "bare.md"
+    bare.write_text("# no block\n")
+    refused = claims("--into", str(bare))
+    assert refused.returncode == 2 and "needs one claims block" in refused.stderr
 
 
 def test_an_evaluation_of_one_repeated_episode_is_said_to_have_no_interval(tmp_path):

@@ -44,13 +44,29 @@ def test_a_clock_time_is_its_next_occurrence():
     assert parse_until("23:30", NOW) == NOW + timedelta(days=1)  # now itself has passed
 
 
+def test_a_clock_time_across_the_end_of_summer_time_is_that_days_wall_clock(monkeypatch):
+    if not Path("/usr/share/zoneinfo/Europe/Berlin").is_file():
+        pytest.skip("no tz database (Debian's tzdata) to take Europe/Berlin from")
+    monkeypatch.setenv("TZ", "Europe/Berlin")
+    time.tzset()
+    try:
+        now = datetime(2026, 10, 24, 23, 30).astimezone()  # CEST, +02:00; the clocks go back at 03:00
+        at = parse_until("04:00", now)
+        assert (at.hour, at.minute, at.utcoffset()) == (4, 0, timedelta(hours=1))  # 04:00 CET, not 03:00
+        assert at - now == timedelta(hours=5, minutes=30)
+        assert parse_until("2026-10-25T04:00Z", now).hour == 5  # a zone of its own: said in local time
+    finally:
+        monkeypatch.undo()  # TZ as it was, then the C library told so
+        time.tzset()
+
+
 def test_an_iso_time_in_the_future_and_one_that_has_passed():
     assert parse_until("2026-12-19T01:55", NOW) == datetime(2026, 12, 19, 1, 55).astimezone()
     with pytest.raises(SarError, match="that time has passed"):
         parse_until("2026-12-18T01:55", NOW)
 
 
-@pytest.mark.parametrize("text", ["soon", "", "25:00", "12:75", "90", "1d", "m"])
+@pytest.mark.parametrize("text", ["soon", "", "25:00", "12:75", "90", "1d", "m", "1000000000h"])
 def test_anything_else_is_refused_with_the_forms_it_takes(text):
     with pytest.raises(SarError, match=r"--until") as refused:
         parse_until(text, NOW)
@@ -177,5 +193,7 @@ def test_sar_sweep_until_stops_before_starting_and_refuses_a_bad_time(tmp_path):
     assert "start " not in now.stderr
     status = json.loads(next((tmp_path / "sweeps").glob("*/status.json")).read_text())
     assert {p["status"] for p in status["phases"]} == {"pending"}
+    assert list(tmp_path.rglob("experiment.json"))  # a stopped sweep still writes its entries' records
+    assert "pending" in now.stdout.splitlines()[-1]  # and its table of every phase
     plan = sar("--until", "2h", "--dry-run")
     assert plan.returncode == 0 and "min left) [1 CPU]" in plan.stdout  # each training phase's estimate

@@ -677,7 +677,7 @@ def claims(
     if into is None:
         _echo(table)
         return
-    text = into.read_text()
+    text = into.read_text(encoding="utf-8")
     updated = into_document(text, table, str(into))
     if check:
         if updated != text:

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timedelta
+from datetime import time as dtime
 from typing import Any
 
 from sar.errors import RunInterrupted, SarError
@@ -69,14 +70,20 @@ def parse_until(text: str, now: datetime | None = None) -> datetime:
     duration = _DURATION.fullmatch(text)
     if text and duration and any(duration.groups()):
         hours, minutes, seconds = (float(g) if g else 0.0 for g in duration.groups())
-        return now + timedelta(hours=hours, minutes=minutes, seconds=seconds)
+        try:
+            return (now + timedelta(hours=hours, minutes=minutes, seconds=seconds)).astimezone()
+        except OverflowError:
+            raise SarError(f"--until {text}: too far ahead; give a time within a few years") from None
     clock = _CLOCK.fullmatch(text)
     if clock:
         hour, minute = int(clock[1]), int(clock[2])
         if hour > 23 or minute > 59:
             raise SarError(f"--until {text}: not a clock time; give HH:MM from 00:00 to 23:59")
-        at = now.replace(hour=hour, minute=minute, second=0, microsecond=0)
-        return at if at > now else at + timedelta(days=1)
+        # as a local wall-clock time, then placed in time: across a change to or from summer time the
+        # offset is that of the day it falls on, not today's
+        wall = datetime.combine(now.replace(tzinfo=None).date(), dtime(hour, minute))
+        at = wall.astimezone()
+        return at if at > now else (wall + timedelta(days=1)).astimezone()
     try:
         at = datetime.fromisoformat(text)
     except ValueError:
@@ -84,14 +91,14 @@ def parse_until(text: str, now: datetime | None = None) -> datetime:
             f"--until {text!r}: give a time from now (90m, 2h30m), a clock time (01:55) or an ISO date and "
             "time (2026-12-19T01:55)"
         ) from None
-    at = at.astimezone() if at.tzinfo is None else at
+    at = at.astimezone()  # a naive time is local; one with a zone is said in local time
     if at <= now:
         raise SarError(f"--until {text}: that time has passed (it is {now:%Y-%m-%d %H:%M} now)")
     return at
 
 
 def clock_text(at: datetime) -> str:
-    """``at`` as a sweep's lines say it: ``01:55 UTC`` (with the date when it is not today)."""
-    now = datetime.now().astimezone()
+    """``at`` as a sweep's lines say it: ``01:55 UTC`` (with the date when it is not today), local time."""
+    at, now = at.astimezone(), datetime.now().astimezone()
     day = "" if at.date() == now.date() else f"{at:%Y-%m-%d} "
     return f"{day}{at:%H:%M} {at.tzname() or ''}".rstrip()

@@ -403,17 +403,26 @@ def schedule(
 
     rank = priority or {}
 
+    def choosing() -> Deadline | None:
+        """The deadline, where it orders the ready phases: only where slots are few (the local backend); a
+        backend without a capacity (Ray) is given every ready phase at once, and queues them itself."""
+        return deadline if backend.capacity is not None and not stop["requested"] else None
+
     def by_fit() -> list[Phase]:
         """``pending`` in the order free slots take it: with a deadline, within each rank of
-        :func:`critical_path_order` (bookkeeping, then training by ``priority``), those expected to finish
-        first. A sweep's file order stays the user's: a later entry's run that fits does not go before an
-        earlier entry's that does not."""
-        if deadline is None or stop["requested"]:
+        :func:`critical_path_order` (bookkeeping, then training by ``priority``), a phase retried in this
+        invocation first, as without one, then those expected to finish. A sweep's file order stays the
+        user's: a later entry's run that fits does not go before an earlier entry's that does not."""
+        chooser = choosing()
+        if chooser is None:
             return list(pending)
-        if backend.capacity is not None and len(submitted) >= backend.capacity:
+        if len(submitted) >= (backend.capacity or 0):
             return []  # no slot: spare the estimates (each reads a metrics table)
-        fitting = {p.key: deadline.fits(p) for p in pending}
-        return sorted(pending, key=lambda p: (p.steps > 0, rank.get(p.key, 0), not fitting[p.key]))
+        fitting = {p.key: chooser.fits(p) for p in pending}
+        return sorted(
+            pending,
+            key=lambda p: (p.steps > 0, rank.get(p.key, 0), p.key not in outcome.tries, not fitting[p.key]),
+        )
 
     try:
         while pending or submitted:
@@ -447,8 +456,8 @@ def schedule(
                         wait_for(phase, f"{phase.key} is being run by another process")
                         continue
                     late = ""
-                    if deadline is not None and not deadline.fits(phase):
-                        late = f" (ends after {deadline.text}; nothing that ends before is ready)"
+                    if (chooser := choosing()) is not None and not chooser.fits(phase):
+                        late = f" (ends after {chooser.text}; nothing that ends before is ready)"
                     tqdm.write(f"start  {label(phase)}: {phase.describe()}{late}", file=sys.stderr)
                     pending.remove(phase)
                     start(phase)

@@ -621,9 +621,12 @@ def into_document(text: str, table: str, where: str) -> str:
     begins = [i for i, line in enumerate(lines) if line.strip() == BLOCK_BEGIN]
     ends = [i for i, line in enumerate(lines) if line.strip() == BLOCK_END]
     if len(begins) != 1 or len(ends) != 1 or ends[0] < begins[0]:
+        found = f"found {len(begins)} and {len(ends)}" + (
+            ", the end first" if len(begins) == len(ends) == 1 else ""
+        )
         raise SarError(
             f"{where} needs one claims block, a line {BLOCK_BEGIN} then a line {BLOCK_END} where the table "
-            f"goes (found {len(begins)} and {len(ends)})"
+            f"goes ({found})"
         )
     block = table.rstrip("\n") + "\n"
     return "".join([*lines[: begins[0] + 1], block, *lines[ends[0] :]])

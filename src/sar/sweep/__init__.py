@@ -171,15 +171,15 @@ class Sweep:
         for a phase that trains nothing (evaluations, recordings and fits are not estimated)."""
         if not isinstance(phase, TrainPhase):
             return None
-        rest = 0 if phase.done() else max(0, phase.steps - phase.steps_done())
+        rest = max(0, phase.steps - phase.steps_done())  # 0 when done
         ups = speeds.get(phase.config.env_id) or speeds[""]
         return rest * _updates_per_sample(phase) / (sum(ups) / len(ups))
 
-    def estimate(self) -> tuple[float, int, str]:
-        """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`), samples left, and where the
-        speed came from. Evaluations, recordings and fits are not counted: on a shared core the wall-clock
-        is longer than these hours."""
-        speeds, source = self.speeds()
+    def estimate(self, measured: tuple[dict[str, list[float]], str] | None = None) -> tuple[float, int, str]:
+        """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`, or at ``measured``, what it
+        returned), samples left, and where the speed came from. Evaluations, recordings and fits are not
+        counted: on a shared core the wall-clock is longer than these hours."""
+        speeds, source = measured or self.speeds()
         seconds, left = 0.0, 0
         for phase in self.phases:
             if isinstance(phase, TrainPhase) and not phase.done():
@@ -207,9 +207,10 @@ class Sweep:
             f"({len(train)} training runs, {sum(p.steps for p in train):,} samples) under {self.spec.out}; "
             f"{done} done"
         ]
-        hours, left, source = self.estimate()
+        measured = self.speeds()  # reads every run's tables: once
+        hours, left, source = self.estimate(measured)
         lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours ({source})")
-        speeds, _ = self.speeds()
+        speeds = measured[0]
         for phase in self.phases:
             res = self.resources[phase.key]
             needs = [self.label(_Key(n)) for n in phase.needs]
@@ -350,14 +351,21 @@ def run_sweep(
                 f"sweep {spec.name}: stops at {deadline.text} (running phases checkpoint); until then a free "
                 "core takes first what is expected to finish by then"
             )
-        if backend == "ray":
-            outcome = _on_ray(sweep, address, poll_s, echo, deadline)
-        else:
-            from sar.experiments.runner import LocalBackend
+        try:
+            if backend == "ray":
+                outcome = _on_ray(sweep, address, poll_s, echo, deadline)
+            else:
+                from sar.experiments.runner import LocalBackend
 
-            jobs = jobs or sweep.default_jobs()
-            echo(f"sweep {spec.name}: local backend, {jobs} at once")
-            outcome = _scheduled(sweep, LocalBackend(jobs), poll_s, backend, deadline)
+                jobs = jobs or sweep.default_jobs()
+                echo(f"sweep {spec.name}: local backend, {jobs} at once")
+                outcome = _scheduled(sweep, LocalBackend(jobs), poll_s, backend, deadline)
+        except RunInterrupted as stopped:  # a stop (Ctrl-C, --until) is a sitting's end: what finished is
+            sweep.write_summaries(command)  # in the tables, and the table says what did
+            if (done := getattr(stopped, "outcome", None)) is not None:
+                for line in sweep.table(done):
+                    echo(line)
+            raise
         sweep.write_summaries(command)
         status = sweep.write_status(outcome, backend)
     for line in sweep.table(outcome):
