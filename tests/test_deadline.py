@@ -141,13 +141,14 @@ def test_a_free_core_takes_first_what_finishes_before_the_deadline(tmp_path, cap
     schedule([long, short], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, on_event=on_event)
     assert started == [long.key, short.key]
     started.clear()
-    for phase in (long, short):  # a sweep's order: file stays first: an earlier entry's long run goes first
-        phase.key.unlink()
+    for phase in (long, short):  # order: file: a later entry's run that fits goes before an earlier's that
+        phase.key.unlink()  # does not; among those that fit, the earlier entry's goes first
+    other = TimedPhase(tmp_path / "other" / "out", steps=200_000, need_s=900)
     schedule(
-        [long, short], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, on_event=on_event,
-        deadline=deadline, priority={long.key: 0, short.key: 1},
+        [long, short, other], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, on_event=on_event,
+        deadline=deadline, priority={long.key: 0, short.key: 1, other.key: 2},
     )  # fmt: skip
-    assert started == [long.key, short.key]
+    assert started == [short.key, other.key, long.key]  # (without priority: other, the longer, first)
 
 
 def test_at_the_deadline_running_phases_checkpoint_and_the_rest_wait(tmp_path):

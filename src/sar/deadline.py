@@ -4,8 +4,8 @@ At that time a sweep stops as on SIGINT (running phases checkpoint; the same com
 it, a free core takes first a phase that its measured speed says will finish in time, so that a sitting
 ends with finished, exportable runs rather than several half-done ones; a phase that will not finish still
 starts when nothing that would is ready (a core left idle gains nothing, and its checkpoint carries over
-where the results folder survives). A sweep's ``order: file`` stays first: a later entry's phase that fits
-does not go before an earlier entry's that does not.
+where the results folder survives). A sweep's ``order: file`` orders the phases that fit, and those that
+do not: an earlier entry's run that cannot finish gains nothing from going before a later one's that can.
 """
 
 from __future__ import annotations

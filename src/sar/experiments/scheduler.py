@@ -335,8 +335,8 @@ def schedule(
     """Run ``phases`` on ``backend`` in dependency order and report what happened.
 
     With a ``deadline`` (:mod:`sar.deadline`), the running phases are stopped at its time as on SIGINT, and
-    a free slot takes first, among the ready phases of one ``priority`` rank, one expected to finish before
-    it, then, when none is ready, any.
+    a free slot takes first a ready phase expected to finish before it (of those, by ``priority``), then,
+    when none is ready, any.
 
     A phase another live process holds is not failed but waits: one whose phase lock is taken is not
     started until it is free (looked at every ``poll_s``); one whose worker found it busy (its run
@@ -401,18 +401,17 @@ def schedule(
         submitted[phase.key] = phase
         notify("start", phase)
 
-    rank = priority or {}
-
     def choosing() -> Deadline | None:
         """The deadline, where it orders the ready phases: only where slots are few (the local backend); a
         backend without a capacity (Ray) is given every ready phase at once, and queues them itself."""
         return deadline if backend.capacity is not None and not stop["requested"] else None
 
     def by_fit() -> list[Phase]:
-        """``pending`` in the order free slots take it: with a deadline, within each rank of
-        :func:`critical_path_order` (bookkeeping, then training by ``priority``), a phase retried in this
-        invocation first, as without one, then those expected to finish. A sweep's file order stays the
-        user's: a later entry's run that fits does not go before an earlier entry's that does not."""
+        """``pending`` in the order free slots take it: with a deadline, bookkeeping first as always, then
+        a phase retried in this invocation, then those expected to finish before the deadline, each group in
+        :func:`critical_path_order` (so by ``priority`` within it). An earlier entry's run that cannot
+        finish gains nothing from starting before a later entry's that can: it would stop at the deadline
+        either way, and where the machine does not outlive the sitting its progress is lost."""
         chooser = choosing()
         if chooser is None:
             return list(pending)
@@ -421,7 +420,7 @@ def schedule(
         fitting = {p.key: chooser.fits(p) for p in pending}
         return sorted(
             pending,
-            key=lambda p: (p.steps > 0, rank.get(p.key, 0), p.key not in outcome.tries, not fitting[p.key]),
+            key=lambda p: (p.steps > 0, p.key not in outcome.tries, not fitting[p.key]),
         )
 
     try:
