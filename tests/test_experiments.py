@@ -54,9 +54,17 @@ def test_free_slots_take_the_longest_chain_of_training_first(tmp_path):
     # a resumed run counts what is left of it: the capsule's RL-E2E at 500k of 600k now comes after SAR-RL
     e2e = next(p for p in phases if p.key == root / "e2e")
     e2e.run_dir.mkdir(parents=True)
-    (e2e.run_dir / "metrics.csv").write_text("step,episodes\n500000,5000\n")
+    _stopped_at(e2e.run_dir, 500_000)
     train = [k for k in (p.key for p in critical_path_order(phases)) if k in train]
     assert train[-1] == root / "e2e" and train[:2] == [root / "play", cylinder / "e2e"]
+
+
+def _stopped_at(run_dir: Path, step: int) -> None:
+    """A run stopped at ``step``: its metrics row there and a checkpoint just before it (without one, the
+    run starts over, and counts as not started)."""
+    (run_dir / "metrics.csv").write_text(f"step,episodes\n{step},{step // 100}\n")
+    (run_dir / "checkpoint").mkdir()
+    (run_dir / "checkpoint" / "state.json").write_text(f'{{"num_timesteps": {step - 1000}}}')
 
 
 def test_with_a_priority_started_training_comes_first_within_its_rank(tmp_path):
@@ -79,7 +87,7 @@ def test_with_a_priority_started_training_comes_first_within_its_rank(tmp_path):
     assert training({**first, e2e.key: 1})[-1] == e2e.key
     play = next(p for p in phases if p.key == root / "play")
     play.run_dir.mkdir(parents=True)
-    (play.run_dir / "metrics.csv").write_text("step,episodes\n250000,2500\n")  # 50k left of 300k
+    _stopped_at(play.run_dir, 250_000)  # 50k left of 300k
     assert training(first)[:2] == [play.key, e2e.key]
 
 
@@ -404,4 +412,6 @@ def test_a_train_phase_reads_its_progress_by_column_name(tmp_path):
     phase.run_dir.mkdir(parents=True)
     metrics = phase.run_dir / "metrics.csv"
     metrics.write_text("episodes,train/success_any,step,train/return\n20,0.25,488,12.5\n40,0.5,930")  # cut
+    (phase.run_dir / "checkpoint").mkdir()  # past smoke's first checkpoint: a run that has one
+    (phase.run_dir / "checkpoint" / "state.json").write_text('{"num_timesteps": 400}')
     assert phase.steps_done() == 488 and phase.latest() == "success 0.25"
