@@ -198,3 +198,28 @@ def test_sar_sweep_until_stops_before_starting_and_refuses_a_bad_time(tmp_path):
     assert "pending" in now.stdout.splitlines()[-1]  # and its table of every phase
     plan = sar("--until", "2h", "--dry-run")
     assert plan.returncode == 0 and "min left) [1 CPU]" in plan.stdout  # each training phase's estimate
+
+
+def test_the_plan_says_what_would_finish_by_the_deadline(tmp_path):
+    from sar.sweep import Sweep, parse_spec
+
+    entry = {"experiment": "reorient", "methods": ["e2e", "sar"], "transfer": False}
+    sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0], "runs": [entry]}, out=tmp_path))
+    # 30 updates/s: 120 samples/s at quick's 0.25 updates per sample; x 1.2, play (250k) 2,500 s, SAR-RL
+    # (300k) 3,000 s after it, RL-E2E (550k) 5,500 s
+    measured = ({"": [30.0]}, "assumed")
+    now = datetime.now().astimezone()
+    line = sweep.forecast(2, now + timedelta(hours=2), measured)
+    finish, stop = line.split("training runs to finish: ")[1].split("; to start and stop there: ")
+    assert {f.strip() for f in finish.split(",")} == {
+        "reorient/quick/seed0/play", "reorient/quick/seed0/e2e", "reorient/quick/seed0/sar"
+    }  # fmt: skip
+    assert stop.startswith("none")
+    line = sweep.forecast(2, now + timedelta(hours=1.5), measured)  # RL-E2E and SAR-RL no longer fit
+    finish, stop = line.split("training runs to finish: ")[1].split("; to start and stop there: ")
+    assert finish == "reorient/quick/seed0/play"
+    assert stop.split(" (")[0].split(", ") == ["reorient/quick/seed0/e2e", "reorient/quick/seed0/sar"]
+    line = sweep.forecast(1, now + timedelta(hours=1), measured)  # one slot: play, then the longer chain
+    assert "finish: reorient/quick/seed0/play; to start and stop there: reorient/quick/seed0/e2e (" in line
+    plan = sweep.describe(2, now + timedelta(hours=2))
+    assert any(line.startswith("  by ") and "2 at once" in line for line in plan)

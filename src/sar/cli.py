@@ -621,7 +621,8 @@ def sweep(
     if backend == "ray":
         spec_ = dataclasses.replace(spec_, out=spec_.out.resolve())  # workers have other working directories
     planned = Sweep.of(spec_)
-    for line in planned.describe():
+    local = backend == "local"  # a forecast of what finishes by --until replays the local scheduler
+    for line in planned.describe(jobs if local else None, stop_at if local else None):
         _echo(line)
     if dry_run:
         return

@@ -24,7 +24,14 @@ from tqdm.auto import tqdm
 from sar.deadline import Deadline
 from sar.errors import RunBusy, RunInterrupted, SarError
 from sar.experiments.phases import Phase, TrainPhase
-from sar.experiments.scheduler import Outcome, cannot_start_line, read_attempts, schedule
+from sar.experiments.scheduler import (
+    Outcome,
+    cannot_start,
+    cannot_start_line,
+    critical_path_order,
+    read_attempts,
+    schedule,
+)
 from sar.files import read_table
 from sar.provenance import machine, read_sessions
 from sar.rundir import checkpoint_step
@@ -96,6 +103,10 @@ def _measured_sps(phase: TrainPhase) -> float | None:
     return speeds[min(len(speeds) - 1, int(UNSHARED_QUANTILE * len(speeds)))]
 
 
+Speeds = tuple[dict[str, list[float]], str]
+"""Updates per second by env (``""``: all of them) and where they came from (:meth:`Sweep.speeds`)."""
+
+
 @dataclass
 class Sweep:
     """A checked spec and its phases, ready to print or run."""
@@ -128,7 +139,7 @@ class Sweep:
         index = {id(run): i for i, run in enumerate(self.spec.runs)}
         return {key: index[id(run)] for key, run in self.owner.items()}
 
-    def speeds(self) -> tuple[dict[str, list[float]], str]:
+    def speeds(self) -> Speeds:
         """The updates per second of its runs, by env, and where they came from: the speed measured by this
         sweep's own runs on a core of their own (:func:`_measured_sps`), as updates per second, so that a
         run's speed carries over to a preset with other updates per sample (``paper``'s one against
@@ -175,7 +186,7 @@ class Sweep:
         ups = speeds.get(phase.config.env_id) or speeds[""]
         return rest * _updates_per_sample(phase) / (sum(ups) / len(ups))
 
-    def estimate(self, measured: tuple[dict[str, list[float]], str] | None = None) -> tuple[float, int, str]:
+    def estimate(self, measured: Speeds | None = None) -> tuple[float, int, str]:
         """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`, or at ``measured``, what it
         returned), samples left, and where the speed came from. Evaluations, recordings and fits are not
         counted: on a shared core the wall-clock is longer than these hours."""
@@ -192,13 +203,64 @@ class Sweep:
         speeds, _ = self.speeds()
         return Deadline(at, lambda phase: self.seconds_left(phase, speeds))
 
+    def forecast(self, jobs: int, at: datetime, measured: Speeds | None = None) -> str:
+        """What a local run with ``jobs`` slots would finish by ``at``, by replaying the scheduler's choices
+        (:func:`sar.experiments.scheduler.schedule` with a deadline) on the estimated training times: one
+        line for the plan. Evaluations, recordings and fits count as instant, and every estimate is the
+        deadline's, with its margin (:data:`sar.deadline.FIT_MARGIN`): the line errs on the side of less."""
+        from sar.deadline import FIT_MARGIN
+
+        speeds = (measured or self.speeds())[0]
+        now = datetime.now().astimezone().timestamp()
+        clock = {"t": now}
+        deadline = Deadline(at, lambda phase: self.seconds_left(phase, speeds), lambda: clock["t"])
+        keys = {p.key for p in self.phases}
+        finished = {p.key for p in self.phases if p.done()}
+        pending = critical_path_order([p for p in self.phases if p.key not in finished], self.priority())
+        running: list[tuple[float, Any]] = []  # (end, phase)
+        finishing: list[Any] = []
+        stopped: list[Any] = []
+        while pending or running:
+            ready = [
+                p
+                for p in pending
+                if all(n in finished for n in p.needs if n in keys) and cannot_start(p) is None
+            ]
+            ready.sort(key=lambda p: (p.steps > 0, not deadline.fits(p)))
+            while ready and len(running) < jobs:
+                phase = ready.pop(0)
+                pending.remove(phase)
+                need = FIT_MARGIN * (self.seconds_left(phase, speeds) or 0.0)
+                running.append((clock["t"] + need, phase))
+            if not running:
+                break  # what is left waits on something that cannot run
+            running.sort(key=lambda r: r[0])
+            end, phase = running.pop(0)
+            if end > at.timestamp():
+                stopped.extend(p for _, p in [(end, phase), *running] if p.steps > 0)
+                break
+            clock["t"] = end
+            finished.add(phase.key)
+            if phase.steps > 0:
+                finishing.append(phase)
+
+        def names(phases: list[Any]) -> str:
+            return ", ".join(self.label(p) for p in phases) or "none"
+
+        return (
+            f"  by {deadline.text} at these speeds, {jobs} at once: training runs to finish: "
+            f"{names(finishing)}; to start and stop there: {names(stopped)} (evaluations and fits counted "
+            f"as instant, each run's time x {FIT_MARGIN:g})"
+        )
+
     def default_jobs(self) -> int:
         """Local runs at once: this machine's CPUs over the CPUs one training run asks for."""
         per = max(r.cpus for r in self.resources.values())
         return max(1, int(len(os.sched_getaffinity(0)) // per))
 
-    def describe(self) -> list[str]:
-        """The plan, one line per phase: state, folder, what it does, what it waits for."""
+    def describe(self, jobs: int | None = None, until: datetime | None = None) -> list[str]:
+        """The plan, one line per phase: state, folder, what it does, what it waits for; with ``until``, a
+        line on what would finish by then with ``jobs`` slots (:meth:`forecast`)."""
         train = [p for p in self.phases if isinstance(p, TrainPhase)]
         done = sum(p.done() for p in self.phases)
         entries = _plural(len(self.spec.runs), "entry", "entries")
@@ -210,6 +272,8 @@ class Sweep:
         measured = self.speeds()  # reads every run's tables: once
         hours, left, source = self.estimate(measured)
         lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours ({source})")
+        if until is not None:
+            lines.append(self.forecast(jobs or self.default_jobs(), until, measured))
         speeds = measured[0]
         for phase in self.phases:
             res = self.resources[phase.key]
