@@ -238,10 +238,18 @@ def headline_metric(recipe: str) -> str:
 
 
 def record_experiment(
-    root: Path, name: str, recipe: str, preset: str, methods: str, seeds: list[int], command: str
+    root: Path,
+    name: str,
+    recipe: str,
+    preset: str,
+    methods: str,
+    seeds: list[int],
+    command: str,
+    at: str | None = None,
 ) -> None:
     """experiment.json: the command lines behind the folder, for `sar report` (one entry per invocation;
-    an ablation's under ``ablations``, the recipe's own under ``command``)."""
+    an ablation's under ``ablations``, the recipe's own under ``command``). ``at``: the invocation's time
+    (default now); a sweep whose entries share the folder records its one invocation once."""
     from datetime import UTC, datetime
 
     from sar.files import write_json_atomically
@@ -249,11 +257,12 @@ def record_experiment(
     path = root / EXPERIMENT_FILE
     old = json.loads(path.read_text()) if path.is_file() else {}
     root.mkdir(parents=True, exist_ok=True)
-    invocation = {"command": command, "at": datetime.now(UTC).isoformat()}
+    invocation = {"command": command, "at": at or datetime.now(UTC).isoformat()}
     record = {"recipe": recipe, "preset": preset, **old}
     if name == recipe:
         record.update(methods=methods, seeds=seeds, command=command)
     else:
         record["ablations"] = {**old.get("ablations", {}), name: command}
-    record["invocations"] = [*old.get("invocations", []), invocation]
+    seen = old.get("invocations", [])
+    record["invocations"] = seen if invocation in seen else [*seen, invocation]
     write_json_atomically(path, record, indent=1)

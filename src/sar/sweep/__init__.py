@@ -332,19 +332,25 @@ class Sweep:
 
     def write_summaries(self, command: str) -> list[Path]:
         """Each entry's results table (as ``sar run`` writes it) and its ``experiment.json`` record."""
+        from datetime import UTC, datetime
+
         from sar.report.summary import record_experiment, summarize, summary_path, write_csv
 
         groups: dict[Path, list[RunSpec]] = {}  # entries that share one table are summarized together
         for run in self.spec.runs:
             root = self.spec.out / run.recipe / run.preset
             groups.setdefault(summary_path(root, run.experiment, run.recipe), []).append(run)
+        at = datetime.now(UTC).isoformat()  # one invocation, however many tables share its folder
+        order = ("sar", "e2e", "curr")  # the paper's order, whatever order the file's entries give
         for path, runs in groups.items():
             first = runs[0]
-            methods = ",".join(dict.fromkeys(m for r in runs for m in r.methods)) or "sar"
+            named = dict.fromkeys(m for r in runs for m in r.methods)
+            methods = ",".join(sorted(named, key=lambda m: order.index(m) if m in order else len(order)))
             seeds = sorted({s for r in runs for s in r.seeds})
             record_experiment(
-                path.parent, first.experiment, first.recipe, first.preset, methods, seeds, command
-            )
+                path.parent, first.experiment, first.recipe, first.preset, methods or "sar", seeds, command,
+                at=at,
+            )  # fmt: skip
             phases = {p.key: p for r in runs for p in r.phases(self.spec.out)}
             write_csv(summarize(list(phases.values())), path)
         return list(groups)
