@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -15,9 +14,9 @@ from pathlib import Path
 import pytest
 
 from sar.deadline import Deadline, DeadlineReached, parse_until
-from sar.errors import RunInterrupted, SarError
+from sar.errors import SarError
 from sar.experiments.phases import FilePhase
-from sar.files import write_text_atomically
+from test_runner import WaitPhase
 
 NOW = datetime(2026, 12, 18, 23, 30, 0).astimezone()
 
@@ -98,19 +97,10 @@ class TimedPhase(FilePhase):
 
 
 @dataclasses.dataclass(frozen=True)
-class StopPhase(TimedPhase):
-    """Says it started, then waits until told to stop (SIGTERM), checkpoints and says so, as a run does."""
+class StopPhase(WaitPhase):
+    """The runner tests' phase that waits until told to stop (SIGTERM) and says so, with an estimate."""
 
-    def run(self) -> None:
-        def stop(signum, frame):
-            write_text_atomically(self.key.parent / "checkpointed", "SIGTERM")
-            raise RunInterrupted("checkpointed")
-
-        signal.signal(signal.SIGTERM, stop)
-        self.key.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomically(self.key.parent / "started", str(os.getpid()))
-        while True:
-            time.sleep(0.05)
+    need_s: float = 0.0
 
 
 def test_a_free_core_takes_first_what_finishes_before_the_deadline(tmp_path, capsys):
@@ -167,7 +157,7 @@ def test_at_the_deadline_running_phases_checkpoint_and_the_rest_wait(tmp_path):
             [running, later], LocalBackend(1), retries=3, poll_s=0.05, show_bar=False,
             deadline=Deadline(at, lambda p: p.need_s, clock),
         )  # fmt: skip
-    assert (running.key.parent / "checkpointed").read_text() == "SIGTERM"
+    assert (running.key.parent / "terminated").read_text() == "SIGTERM"
     ends = [r["ending"] for r in read_attempts(running) if r["event"] == "end"]
     assert ends == ["interrupted"]  # stopped, not retried
     assert not later.key.parent.exists()  # never started

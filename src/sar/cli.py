@@ -680,8 +680,9 @@ def claims(
         return
     text = into.read_text(encoding="utf-8")
     updated = into_document(text, table, str(into))
+    changed = updated != text
     if check:
-        if updated != text:
+        if changed:
             typer.echo(
                 f"{into}: its claims table is not what {results} gives now; run `sar claims {results} "
                 f"--into {into}`",
@@ -690,9 +691,9 @@ def claims(
             raise SystemExit(1)
         _echo(f"{into}: its claims table is what {results} gives now")
         return
-    if updated != text:
+    if changed:
         write_text_atomically(into, updated)
-    _echo(f"{into}: claims table {'updated' if updated != text else 'already current'}")
+    _echo(f"{into}: claims table {'updated' if changed else 'already current'}")
 
 
 def _eval_exported(path: Path, envs: list[str] | None, episodes: int, seed: int) -> None:

@@ -20,7 +20,7 @@ import signal
 import socket
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Container, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -318,6 +318,20 @@ def critical_path_order(phases: Sequence[Phase], priority: Mapping[Any, int] | N
     return sorted(phases, key=lambda p: (p.steps > 0, rank.get(p.key, 0), resumed(p), -length(p)))
 
 
+def fit_order(
+    phases: Sequence[Phase], deadline: Deadline, retried: Container[Any] = ()
+) -> tuple[list[Phase], dict[Any, bool]]:
+    """``phases`` (in :func:`critical_path_order`) in the order free slots take them before ``deadline``:
+    bookkeeping first as always, then a phase in ``retried``, then those expected to finish before the
+    deadline, each group keeping its order (so by ``priority`` within it); and whether each fits. An
+    earlier entry's run that cannot finish gains nothing from starting before a later entry's that can: it
+    would stop at the deadline either way, and where the machine does not outlive the sitting its progress
+    is lost. :func:`schedule` and the plan's forecast (:meth:`sar.sweep.Sweep.forecast`) both order so."""
+    fitting = {p.key: deadline.fits(p) for p in phases}
+    order = sorted(phases, key=lambda p: (p.steps > 0, p.key not in retried, not fitting[p.key]))
+    return order, fitting
+
+
 def schedule(
     phases: Sequence[Phase],
     backend: Backend,
@@ -406,22 +420,19 @@ def schedule(
         backend without a capacity (Ray) is given every ready phase at once, and queues them itself."""
         return deadline if backend.capacity is not None and not stop["requested"] else None
 
+    fitting: dict[Any, bool] = {}  # of the last ordering, for the start lines
+
     def by_fit() -> list[Phase]:
-        """``pending`` in the order free slots take it: with a deadline, bookkeeping first as always, then
-        a phase retried in this invocation, then those expected to finish before the deadline, each group in
-        :func:`critical_path_order` (so by ``priority`` within it). An earlier entry's run that cannot
-        finish gains nothing from starting before a later entry's that can: it would stop at the deadline
-        either way, and where the machine does not outlive the sitting its progress is lost."""
+        """``pending`` in the order free slots take it: :func:`fit_order` with a deadline."""
         chooser = choosing()
         if chooser is None:
             return list(pending)
         if len(submitted) >= (backend.capacity or 0):
             return []  # no slot: spare the estimates (each reads a metrics table)
-        fitting = {p.key: chooser.fits(p) for p in pending}
-        return sorted(
-            pending,
-            key=lambda p: (p.steps > 0, p.key not in outcome.tries, not fitting[p.key]),
-        )
+        order, fits = fit_order(pending, chooser, outcome.tries)
+        fitting.clear()
+        fitting.update(fits)
+        return order
 
     try:
         while pending or submitted:
@@ -455,7 +466,7 @@ def schedule(
                         wait_for(phase, f"{phase.key} is being run by another process")
                         continue
                     late = ""
-                    if (chooser := choosing()) is not None and not chooser.fits(phase):
+                    if (chooser := choosing()) is not None and not fitting.get(phase.key, True):
                         late = f" (ends after {chooser.text}; nothing that ends before is ready)"
                     tqdm.write(f"start  {label(phase)}: {phase.describe()}{late}", file=sys.stderr)
                     pending.remove(phase)

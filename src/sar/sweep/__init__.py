@@ -9,8 +9,10 @@ run, ``status.json`` (each phase's status, attempts and folder) and a lock again
 from __future__ import annotations
 
 import fcntl
+import functools
 import os
 import sys
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -29,6 +31,7 @@ from sar.experiments.scheduler import (
     cannot_start,
     cannot_start_line,
     critical_path_order,
+    fit_order,
     read_attempts,
     schedule,
 )
@@ -182,9 +185,7 @@ class Sweep:
         for a phase that trains nothing (evaluations, recordings and fits are not estimated)."""
         if not isinstance(phase, TrainPhase):
             return None
-        rest = max(0, phase.steps - phase.steps_done())  # 0 when done
-        ups = speeds.get(phase.config.env_id) or speeds[""]
-        return rest * _updates_per_sample(phase) / (sum(ups) / len(ups))
+        return max(0, phase.steps - phase.steps_done()) * _seconds_per_sample(phase, speeds)  # 0 when done
 
     def estimate(self, measured: Speeds | None = None) -> tuple[float, int, str]:
         """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`, or at ``measured``, what it
@@ -194,14 +195,21 @@ class Sweep:
         seconds, left = 0.0, 0
         for phase in self.phases:
             if isinstance(phase, TrainPhase) and not phase.done():
-                seconds += self.seconds_left(phase, speeds) or 0.0
-                left += max(0, phase.steps - phase.steps_done())
+                rest = max(0, phase.steps - phase.steps_done())  # one read of its table
+                seconds += rest * _seconds_per_sample(phase, speeds)
+                left += rest
         return seconds / 3600, left, source
 
-    def deadline(self, at: datetime) -> Deadline:
-        """A :class:`sar.deadline.Deadline` at ``at`` whose estimates use the speeds measured now."""
-        speeds, _ = self.speeds()
-        return Deadline(at, lambda phase: self.seconds_left(phase, speeds))
+    def deadline(
+        self,
+        at: datetime,
+        speeds: dict[str, list[float]] | None = None,
+        clock: Callable[[], float] = time.time,
+    ) -> Deadline:
+        """A :class:`sar.deadline.Deadline` at ``at`` whose estimates use ``speeds`` (default: those
+        measured now), on ``clock``."""
+        rates = speeds if speeds is not None else self.speeds()[0]
+        return Deadline(at, functools.partial(self.seconds_left, speeds=rates), clock)
 
     def forecast(self, jobs: int, at: datetime, measured: Speeds | None = None) -> str:
         """What a local run with ``jobs`` slots would finish by ``at``, by replaying the scheduler's choices
@@ -211,9 +219,8 @@ class Sweep:
         from sar.deadline import FIT_MARGIN
 
         speeds = (measured or self.speeds())[0]
-        now = datetime.now().astimezone().timestamp()
-        clock = {"t": now}
-        deadline = Deadline(at, lambda phase: self.seconds_left(phase, speeds), lambda: clock["t"])
+        clock = {"t": datetime.now().astimezone().timestamp()}
+        deadline = self.deadline(at, speeds, lambda: clock["t"])
         keys = {p.key for p in self.phases}
         finished = {p.key for p in self.phases if p.done()}
         pending = critical_path_order([p for p in self.phases if p.key not in finished], self.priority())
@@ -226,7 +233,7 @@ class Sweep:
                 for p in pending
                 if all(n in finished for n in p.needs if n in keys) and cannot_start(p) is None
             ]
-            ready.sort(key=lambda p: (p.steps > 0, not deadline.fits(p)))
+            ready = fit_order(ready, deadline)[0]
             while ready and len(running) < jobs:
                 phase = ready.pop(0)
                 pending.remove(phase)
@@ -282,7 +289,7 @@ class Sweep:
             ask = f"{res.cpus:g} CPU" + (f", {res.gpus:g} GPU" if res.gpus else "")
             if res.prefer:
                 ask += f", on Ray preferring {prefer_text(res.prefer)}"
-            seconds = None if phase.done() else self.seconds_left(phase, speeds)
+            seconds = self.seconds_left(phase, speeds)  # 0 when done: no estimate shown
             eta = f" (~{_duration_text(seconds)} left)" if seconds else ""
             lines.append(
                 f"  [{self.state(phase):6s}] {self.label(phase)}: {phase.describe()}{eta} [{ask}]{after}"
@@ -354,6 +361,12 @@ class Sweep:
             phases = {p.key: p for r in runs for p in r.phases(self.spec.out)}
             write_csv(summarize(list(phases.values())), path)
         return list(groups)
+
+
+def _seconds_per_sample(phase: TrainPhase, speeds: dict[str, list[float]]) -> float:
+    """A training sample's seconds on a core of its own at ``speeds`` (its env's, else all of them)."""
+    ups = speeds.get(phase.config.env_id) or speeds[""]
+    return _updates_per_sample(phase) / (sum(ups) / len(ups))
 
 
 def _duration_text(seconds: float) -> str:
