@@ -60,11 +60,23 @@ class WaitPhase(ProbePhase):
             time.sleep(0.05)
 
 
+class ComputePhase(ProbePhase):
+    """Says it started, then computes with no signal handler of its own, as an evaluation or a synergy
+    recording does."""
+
+    def run(self) -> None:
+        self.key.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomically(self.key.parent / "started", str(os.getpid()))
+        while True:
+            sum(range(10_000))
+
+
 DRIVER = """
 import sys
 from pathlib import Path
 sys.path.insert(0, sys.argv[1])
-from test_runner import WaitPhase
+import test_runner
+WaitPhase = getattr(test_runner, sys.argv[3] if len(sys.argv) > 3 else "WaitPhase")
 from sar.experiments.runner import LocalBackend
 from sar.experiments.scheduler import read_attempts, schedule
 from sar.errors import RunInterrupted
@@ -124,6 +136,27 @@ def test_a_sigterm_to_the_process_group_stops_the_workers_not_the_forkserver(tmp
     assert _state(worker) == "Z"  # gone
 
 
+STOPPED = "SIGTERM before the phase finished"
+
+
+def test_a_stopped_sweep_records_the_interruption_of_a_phase_with_no_handler_of_its_own(tmp_path):
+    """Ctrl-C of `sar sweep` (or its --until) SIGTERMs each worker; a phase that does not checkpoint (an
+    evaluation, a synergy recording) ends its attempt with an "interrupted" line, as a training run does,
+    rather than dying by the signal with no end line."""
+    phase_dir = tmp_path / "compute"
+    driver = subprocess.Popen(
+        [sys.executable, "-c", DRIVER, str(Path(__file__).parent), str(phase_dir / "never"), "ComputePhase"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    worker = int(_wait_for(phase_dir / "started", driver))
+    os.kill(driver.pid, signal.SIGINT)  # the driver alone, as `pkill -INT -f "sar sweep"` does
+    out, err = driver.communicate(timeout=300)
+    assert out.strip() == "interrupted: 1 phases not finished; run the same command again to resume them", err
+    ends = [r for r in read_attempts(ComputePhase(phase_dir / "never")) if r["event"] == "end"]
+    assert [(r["ending"], r["detail"]) for r in ends] == [("interrupted", STOPPED)]
+    assert _state(worker) == "Z"
+
+
 def _state(pid: int) -> str:
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -148,7 +181,7 @@ def test_workers_start_preloaded_with_the_submitters_environment(tmp_path, monke
         assert probe["torch_threads"] == len(probe["cores"])
         # no torch thread pool came over from the forkserver: besides Python's own threads (this one and the
         # watcher of the submitter) at most OpenBLAS' one (re-created after a fork; numpy starts it at import)
-        assert probe["python_threads"] == ["MainThread", "sar-watch-submitter"]
+        assert probe["python_threads"] == ["MainThread", "sar-watch-parent"]
         assert probe["threads"] - len(probe["python_threads"]) <= 1, probe
     assert seen[0]["pid"] != seen[1]["pid"] != os.getpid()
     # the forkserver (alive while this process lives) imported torch, did not start CUDA, has no thread

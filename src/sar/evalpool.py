@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -24,6 +25,7 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from sar.evaluate import EpisodeRecord, EvalResult, evaluate
+from sar.lifeline import die_with
 
 BLOCK = 25
 """Episodes per task handed to a worker: small enough to balance the load (episodes differ in length by
@@ -38,7 +40,15 @@ def available_cores() -> list[int]:
 
 
 def _start_worker(run_dir: str, env_id: str, which: str, phi: float | None, cores: list[int]) -> None:
-    """Worker initialiser: pin to a core of its own, one torch thread, load the policy and env once."""
+    """Worker initialiser: pin to a core of its own, one torch thread, load the policy and env once.
+
+    The evaluating process is in charge of its workers: Ctrl-C or SIGTERM to it (or to the whole process
+    group, as timeout(1) and a sweep's stop send them) interrupts it, and it ends the pool; so the workers
+    ignore both, rather than dying and leaving it a broken pool to report as a failure. If it dies by
+    kill -9 they are killed too (an idle pool worker would otherwise wait on its task queue forever)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    die_with(None, signal.SIGKILL)
     identity = mp.current_process()._identity  # 1, 2, ... for the pool's workers
     index = (identity[0] - 1) if identity else 0
     os.sched_setaffinity(0, {cores[index % len(cores)]})

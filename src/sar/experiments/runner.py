@@ -15,17 +15,15 @@ from __future__ import annotations
 import multiprocessing as mp
 import multiprocessing.connection
 import os
-import select
 import signal
 import sys
-import threading
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from sar.errors import SarError
 from sar.experiments.phases import Phase
 from sar.experiments.scheduler import Ended, Ending, Outcome, read_attempts, run_attempt, schedule
+from sar.lifeline import die_with
 
 INTERRUPTED_EXIT = 130
 FORKSERVER_LOST = 255
@@ -34,50 +32,6 @@ BUSY_EXIT = 75
 """A worker whose phase another live process holds (EX_TEMPFAIL); its attempts.jsonl says so too."""
 USER_ERROR_EXIT = 2
 """A worker whose phase stopped on a :class:`sar.errors.SarError` (what the CLI exits with for bad input)."""
-
-
-def _die_with(submitter: int | None) -> None:
-    """SIGTERM this worker when the process that submitted it dies, even by kill -9; the worker then
-    checkpoints and stops, as on Ctrl-C. A spawned worker's parent is that process (Linux PR_SET_PDEATHSIG).
-    A forked worker's parent is the forkserver, which lives as long as any of its workers, so a thread
-    waits on the submitter's pidfd (Linux 5.3+; elsewhere it looks once a second)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-    if submitter is None or submitter == os.getppid():
-        return
-    try:
-        pidfd: int | None = os.pidfd_open(submitter)
-    except ProcessLookupError:  # it died before this worker got here
-        os.kill(os.getpid(), signal.SIGTERM)
-        return
-    except (OSError, AttributeError):
-        pidfd = None
-
-    def watch() -> None:
-        if pidfd is not None:
-            poller = select.poll()
-            poller.register(pidfd, select.POLLIN)
-            poller.poll()  # readable once the process has ended
-        else:
-            while _alive(submitter):
-                time.sleep(1.0)
-        os.kill(os.getpid(), signal.SIGTERM)
-
-    threading.Thread(target=watch, name="sar-watch-submitter", daemon=True).start()
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 PRELOAD = ("sar._forkserver_preload",)
@@ -98,6 +52,13 @@ def _context() -> mp.context.BaseContext:
     return ctx
 
 
+def _stop_on_sigterm(signum: int, _frame: object) -> None:
+    """SIGTERM raises as Ctrl-C does, so that a phase with no handler of its own (an evaluation, a synergy
+    recording) ends its attempt with an "interrupted" line in attempts.jsonl rather than dying without one;
+    a training run installs its own handler (it checkpoints) and restores this one after."""
+    raise KeyboardInterrupt(f"{signal.Signals(signum).name} before the phase finished")
+
+
 def _worker(
     phase: Phase,
     attempt: int,
@@ -110,19 +71,19 @@ def _worker(
 ) -> None:
     """Entry point of a worker process. Forked from the forkserver, it takes the environment and working
     directory of the process that submitted it (``environ``, ``cwd``), not those the forkserver started
-    with, and stops when that process (``submitter``, a pid) dies. It restores the handlers of the signals
-    the forkserver ignores and blocks (:mod:`sar._forkserver_preload`) and unblocks them; one that came
-    meanwhile is delivered now."""
+    with, and stops when that process (``submitter``, a pid) dies. It sets handlers for the signals the
+    forkserver ignores and blocks (:mod:`sar._forkserver_preload`; SIGINT and SIGTERM both interrupt) and
+    unblocks them; one that came meanwhile is delivered now."""
     try:
         signal.signal(signal.SIGINT, signal.default_int_handler)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, _stop_on_sigterm)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
         if environ is not None:
             os.environ.clear()
             os.environ.update(environ)
         if cwd is not None:
             os.chdir(cwd)
-        _die_with(submitter)
+        die_with(submitter)  # SIGTERM: the phase checkpoints and stops, as on Ctrl-C
         ending = run_attempt(phase, attempt, threads=threads, cores=cores, log_path=log_path)
     except KeyboardInterrupt:  # Ctrl-C reached the worker before its phase started
         ending = Ending.INTERRUPTED
