@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -46,3 +53,89 @@ def test_two_workers_give_the_records_of_one_process_in_index_order(tmp_path):
     part = evaluate(policy, wrapped, 60, 7, indices=[41, 5, 17])
     assert part.episodes == tuple(serial.episodes[i] for i in (41, 5, 17))
     wrapped.close()
+
+
+ENV = "myoHandReorient100-v0"
+
+
+def _pool_workers(pid: int) -> list[int]:
+    """The evaluation workers among ``pid``'s children (not multiprocessing's resource tracker)."""
+    children = []
+    for task in Path(f"/proc/{pid}/task").glob("*/children"):
+        children += [int(c) for c in task.read_text().split()]
+    return [c for c in children if b"resource_tracker" not in _cmdline(c)]
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def _ignores_stop_signals(pid: int) -> bool:
+    """Whether ``pid`` has reached the pool's initialiser, which ignores SIGINT and SIGTERM."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    ignored = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigIgn:")), 16)
+    return all(ignored >> (sig - 1) & 1 for sig in (signal.SIGINT, signal.SIGTERM))
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return True
+
+
+def _until(condition, what: str, proc: subprocess.Popen | None = None, cap_s: float = 600) -> None:
+    """Waits for ``condition()``, failing at once if ``proc`` ends first; ``cap_s`` only turns a hang into a
+    failure (the event normally comes within seconds, however busy the machine)."""
+    deadline = time.monotonic() + cap_s
+    while not condition():
+        assert proc is None or proc.poll() is None, proc.communicate()[1] if proc else ""
+        assert time.monotonic() < deadline, f"{what} did not happen in {cap_s:g} s"
+        time.sleep(0.05)
+
+
+def _evaluating(run_dir: Path, tmp_path: Path) -> tuple[subprocess.Popen, list[int]]:
+    """`sar eval --workers 2` of far more episodes than it will finish, in a process group of its own,
+    once both its workers evaluate."""
+    sar = Path(sys.executable).with_name("sar")
+    proc = subprocess.Popen(
+        [str(sar), "eval", str(run_dir), "--env", ENV, "--episodes", "5000", "--workers", "2"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=tmp_path,
+    )  # fmt: skip
+    workers: list[int] = []
+
+    def ready() -> bool:
+        workers[:] = _pool_workers(proc.pid)
+        return len(workers) == 2 and all(_ignores_stop_signals(w) for w in workers)
+
+    _until(ready, "two evaluating workers", proc)
+    return proc, workers
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_an_interrupted_or_killed_evaluation_leaves_no_worker_behind(tmp_path):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) stops `sar eval --workers 2` as
+    "interrupted" (exit 130), not as a broken pool; kill -9 of it takes its workers with it, where an idle
+    pool worker would otherwise wait on its task queue forever."""
+    from sar.train import train
+
+    config = TrainConfig("myoHandReorient8-v0", 300, Method.E2E, agent=PAPER_WIDTHS, checkpoint_every=300)
+    run_dir = train(config, tmp_path / "run")
+
+    proc, workers = _evaluating(run_dir, tmp_path)
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=600)[1]
+    assert proc.returncode == 130 and "sar: interrupted" in err.splitlines() and "Traceback" not in err, err
+    assert all(_gone(w) for w in workers)  # the pool was shut down before the process exited
+
+    proc, workers = _evaluating(run_dir, tmp_path)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=600)
+    _until(lambda: all(_gone(w) for w in workers), "the workers' end")

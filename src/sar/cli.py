@@ -982,6 +982,21 @@ a core install says which extra to install, in one line (the core is numpy, scik
 mujoco, MyoSuite, typer, tqdm and pyyaml)."""
 
 
+def _from_ctrl_c(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is among the causes and contexts of ``exc``."""
+    seen: set[int] = set()
+    chain: list[BaseException | None] = [exc]
+    while chain:
+        link = chain.pop()
+        if link is None or id(link) in seen:
+            continue
+        if isinstance(link, KeyboardInterrupt):
+            return True
+        seen.add(id(link))
+        chain += [link.__cause__, link.__context__]
+    return False
+
+
 def main() -> None:
     """Console entry point: a user error becomes one line on stderr and exit code 2 (:func:`user_error`
     says which are: a SarError, an OSError on a path, or a ValueError / TypeError that sar's own code
@@ -1002,6 +1017,10 @@ def main() -> None:
     except KeyboardInterrupt:
         typer.echo("sar: interrupted", err=True)
         raise SystemExit(130) from None
+    except SystemExit as exc:  # typer (0.29 measured) turns Ctrl-C into a silent exit 130
+        if exc.code == 130 and _from_ctrl_c(exc):
+            typer.echo("sar: interrupted", err=True)
+        raise
     except Exception as exc:
         line = user_error(exc)
         if line is None:
