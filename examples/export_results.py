@@ -13,42 +13,15 @@ activations.npz (the kept frames the synergies were fitted on, float32: ~1.5 MB 
 the random and first/last ablations derive their bases from it, so a results folder seeded from an export
 can still run them), a derived basis's basis.json, and the experiment's summary.csv and experiment.json (the
 command that made it). Model weights, replay buffers and TensorBoard logs stay where they are.
+`sar sweep --mirror DIR` keeps the same copies up to date as each phase finishes (sar.mirror).
 """
 
 from __future__ import annotations
 
-import fnmatch
-import shutil
 import sys
 from pathlib import Path
 
-from sar.files import walk_results
-
-KEEP = (
-    "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
-    "activations.npz", "basis.json", "summary.csv", "experiment.json", "eval/*.json", "sessions.jsonl",
-)  # fmt: skip
-
-
-def export(src: Path, dest: Path, *, finished: bool = False) -> list[Path]:
-    """Copy every file under ``src`` matching :data:`KEEP` (relative to its run folder) to ``dest``; safe
-    beside a sweep that is writing ``src`` (checkpoints, which it rotates, are never entered). With
-    ``finished``, unfinished training runs (config.yaml, no done.json) and all under them are left out."""
-    copied = []
-    for here, dirs, files in walk_results(src):
-        if finished and "config.yaml" in files and "done.json" not in files:
-            dirs[:] = []
-            continue
-        dirs[:] = [d for d in dirs if d != "final"]  # the final model: weights only
-        for name in files:
-            rel = f"eval/{name}" if here.name == "eval" else name
-            if not any(fnmatch.fnmatch(rel, pattern) for pattern in KEEP):
-                continue
-            target = dest / (here / name).relative_to(src)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(here / name, target)
-            copied.append(target)
-    return copied
+from sar.mirror import copy_small_files
 
 
 def main() -> None:
@@ -59,7 +32,7 @@ def main() -> None:
     src, dest = Path(args[0]), Path(args[1])
     if not src.is_dir():
         sys.exit(f"{src}: no such experiment folder (give e.g. runs/reorient/quick)")
-    copied = export(src, dest, finished=finished)
+    copied = copy_small_files(src, dest, finished=finished)
     print(f"copied {len(copied)} files to {dest}")
 
 

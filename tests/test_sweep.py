@@ -20,6 +20,7 @@ import pytest
 import yaml
 
 from sar.experiments.phases import EvalPhase, TrainPhase
+from sar.mirror import small_files
 from sar.sweep import Sweep, load
 from sar.sweep.spec import SpecError, load_spec, parse_spec
 
@@ -123,6 +124,17 @@ EXAMPLES = sorted((Path(__file__).parents[1] / "examples" / "sweeps").glob("*.ya
 def test_the_shipped_sweep_files_are_valid(example, tmp_path):
     sweep = Sweep.of(load_spec(example, out=tmp_path))
     assert sweep.phases and all(p.key.is_relative_to(tmp_path) for p in sweep.phases)
+
+
+def test_a_mirror_inside_the_results_or_holding_them_is_refused_with_the_fix(tmp_path):
+    spec, out = _write(tmp_path / "smoke4.yaml", SMOKE4), tmp_path / "out"
+    cases = ((str(out / "copy"), out / "copy", out), (f"reorient={tmp_path}", tmp_path, out / "reorient"))
+    for value, dest, src in cases:
+        bad = _sar("sweep", str(spec), "--out", str(out), "--mirror", value, "--dry-run")
+        assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+            f"sar: error: --mirror {value!r}: {dest} and {src} contain one another; give a folder outside "
+            "the results"
+        ], bad.stderr
 
 
 def test_a_ray_address_nobody_answers_at_fails_at_once(tmp_path):
@@ -367,7 +379,7 @@ def _train_dirs(root: Path) -> list[Path]:
 def local_sweep(tmp_path_factory):
     here = tmp_path_factory.mktemp("local")
     spec = _write(here / "smoke4.yaml", SMOKE4)
-    done = _sar("sweep", str(spec), "--out", str(here / "out"), "--jobs", "2")
+    done = _sar("sweep", str(spec), "--out", str(here / "out"), "--jobs", "2", "--mirror", str(here / "kept"))
     assert done.returncode == 0, done.stderr[-3000:]
     return here / "out", done
 
@@ -390,6 +402,53 @@ def test_local_sweep_runs_every_phase_once_and_a_rerun_does_nothing(local_sweep)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "all 8 phases are already done; nothing to run" in again.stdout
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before  # nothing touched
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_a_mirror_keeps_every_finished_phase_and_a_folder_seeded_from_it_is_done(local_sweep, tmp_path):
+    """--mirror DIR: the small files of every phase (no weights, no checkpoints), byte for byte; a new
+    results folder seeded from them is a finished sweep, as after a machine with its results disk is lost."""
+    out, _ = local_sweep
+    kept = out.parent / "kept"
+    copies = {p.relative_to(kept): p.read_bytes() for p in kept.rglob("*") if p.is_file()}
+    assert copies == {rel: (out / rel).read_bytes() for rel in small_files(out)}
+    assert {p.name for p in out.rglob("*.zip")} and not any(p.suffix == ".zip" for p in copies)
+    assert Path("reorient/smoke/summary-reorient-phi.csv") in copies
+    finished = {rel.parent for rel in copies if rel.name == "done.json"}
+    assert finished == {run.relative_to(out) for run in _train_dirs(out)}
+    seeded = tmp_path / "seeded"
+    shutil.copytree(kept, seeded)
+    plan = _sar("sweep", str(out.parent / "smoke4.yaml"), "--out", str(seeded), "--dry-run")
+    assert plan.returncode == 0 and "8 phases" in plan.stdout and "; 8 done" in plan.stdout, plan.stdout
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_a_phase_is_mirrored_as_it_finishes_and_survives_a_killed_sweep(tmp_path):
+    """The copy is made when the phase ends, not at the sweep's end: kill -9 of the driver right after
+    still leaves it there, whole."""
+    spec = _write(tmp_path / "smoke4.yaml", SMOKE4)
+    out, kept = tmp_path / "out", tmp_path / "kept"
+    log = (tmp_path / "sweep.err").open("w+")
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "sar.cli", "sweep", str(spec), "--out", str(out), "--jobs", "1", "--mirror",
+         f"reorient={kept}"],
+        stdout=subprocess.DEVNULL, stderr=log, start_new_session=True,
+    )  # fmt: skip
+    play = Path("smoke/seed0/play/done.json")
+    deadline = time.monotonic() + 600  # only against a hang: the event comes in seconds
+    while not (kept / play).is_file():
+        assert sweep.poll() is None, (tmp_path / "sweep.err").read_text()[-3000:]
+        assert time.monotonic() < deadline, "the play run's copy did not appear"
+        time.sleep(0.05)
+    finished = [run for run in _train_dirs(out) if (run / "done.json").is_file()]
+    os.killpg(sweep.pid, signal.SIGKILL)
+    sweep.wait(timeout=60)
+    assert len(finished) < 4  # copied while the sweep went on, with later training runs still to finish
+    assert (kept / play).read_bytes() == (out / "reorient" / play).read_bytes()
+    assert (kept / play.parent / "config.yaml").is_file() and not list(kept.rglob("*.zip"))
+    assert not list(kept.rglob("*.part"))  # every copy landed whole
 
 
 @pytest.mark.myosuite

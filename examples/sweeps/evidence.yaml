@@ -4,6 +4,13 @@
 #   nohup nice -n 19 sar sweep examples/sweeps/evidence.yaml --jobs 2 >> ~/sar-results/evidence.log 2>&1 &
 #                                                          # nice: foreground work beside it keeps its speed
 #   kill -INT <pid>                                        # stops cleanly: running phases checkpoint
+# With a checkout at $REPO, each finished phase's small files land in its docs/results/ as it finishes
+# (`--mirror`, sar.mirror), so that a session cut off with them uncommitted does not lose them:
+#   --mirror locomotion/quick=$REPO/docs/results/locomotion-quick
+#   --mirror reorient/quick=$REPO/docs/results/reorient-quick-campaign
+#   --mirror reorient/paper-samples=$REPO/docs/results/reorient-paper-samples
+#   --mirror locomotion/medium=$REPO/docs/results/locomotion-medium
+#   --mirror reorient/fast=$REPO/docs/results/reorient-fast
 #   ... --jobs 2 --until 01:55 ...                         # or stops so by itself at the session's end,
 #                                                          # starting first what finishes by then
 # On a new machine (an empty ~/sar-results): install the campaign's stack, then seed the results folder

@@ -601,6 +601,14 @@ def sweep(
             "90m), a clock time (01:55) or an ISO time; until then free cores take first what will finish"
         ),
     ] = None,
+    mirror: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="keep copies of the finished phases' small files (configs, metrics, evaluations, bases; "
+            "never weights) in DIR, or of OUT/SUBFOLDER only with SUBFOLDER=DIR (repeatable), updated as "
+            "each phase finishes: results that outlive the results disk"
+        ),
+    ] = None,
 ) -> None:
     """Run a grid of experiments x methods x seeds x ablation values, here or on a Ray cluster: shared play
     runs once, finished runs skipped, dead workers retried from their checkpoint, one progress line."""
@@ -620,6 +628,9 @@ def sweep(
     spec_ = load(spec, preset=preset, seeds=seeds, methods=methods, grid=grid or [], out=out, name=name)
     if backend == "ray":
         spec_ = dataclasses.replace(spec_, out=spec_.out.resolve())  # workers have other working directories
+    from sar.mirror import Mirror
+
+    keep = Mirror.parse(mirror, spec_.out) if mirror else None
     planned = Sweep.of(spec_)
     local = backend == "local"  # a forecast of what finishes by --until replays the local scheduler
     for line in planned.describe(jobs if local else None, stop_at if local else None):
@@ -627,7 +638,14 @@ def sweep(
     if dry_run:
         return
     outcome = run_sweep(
-        planned, backend=backend, address=address, jobs=jobs, command=_command(), echo=_echo, until=stop_at
+        planned,
+        backend=backend,
+        address=address,
+        jobs=jobs,
+        command=_command(),
+        echo=_echo,
+        until=stop_at,
+        mirror=keep,
     )
     if outcome is not None and (outcome.failed or outcome.blocked):
         raise SystemExit(1)

@@ -36,6 +36,7 @@ from sar.experiments.scheduler import (
     schedule,
 )
 from sar.files import read_table
+from sar.mirror import Mirror
 from sar.provenance import machine, read_sessions
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
@@ -409,10 +410,13 @@ def run_sweep(
     echo: Callable[[str], None],
     poll_s: float = 1.0,
     until: datetime | None = None,
+    mirror: Mirror | None = None,
 ) -> Outcome | None:
     """Run what is not done and write status.json; returns None (and writes nothing) when everything
     already was. On Ray the results root must be absolute (workers have other working directories).
     ``until``: stop then, and before it start first what is expected to finish (:mod:`sar.deadline`).
+    ``mirror``: copy the finished phases' small files there at the start, as each phase finishes and at
+    the end or stop (:mod:`sar.mirror`).
 
     Raises:
         RunInterrupted: SIGINT / SIGTERM; the running phases checkpointed (the next invocation resumes).
@@ -421,12 +425,20 @@ def run_sweep(
     spec = sweep.spec
     if backend == "ray" and not spec.out.is_absolute():
         raise SarError(f"out {spec.out}: give an absolute path on a file system every node mounts")
+    keep = _keeping(mirror, spec.name)
     if all(p.done() for p in sweep.phases):
         echo(f"sweep {spec.name}: all {len(sweep.phases)} phases are already done; nothing to run")
         for line in sweep.table(None):
             echo(line)
+        keep()
         return None
     with _sweep_lock(spec):
+        if mirror is not None:
+            copied = keep()
+            echo(
+                f"sweep {spec.name}: mirrors finished phases to {', '.join(str(d) for _, d in mirror.pairs)}"
+                f" ({copied} files copied now)"
+            )
         (spec.state_dir / "spec.yaml").write_text(yaml.safe_dump(spec.to_dict(), sort_keys=False))
         deadline = sweep.deadline(until) if until is not None else None
         if deadline is not None:
@@ -436,20 +448,22 @@ def run_sweep(
             )
         try:
             if backend == "ray":
-                outcome = _on_ray(sweep, address, poll_s, echo, deadline)
+                outcome = _on_ray(sweep, address, poll_s, echo, deadline, keep)
             else:
                 from sar.experiments.runner import LocalBackend
 
                 jobs = jobs or sweep.default_jobs()
                 echo(f"sweep {spec.name}: local backend, {jobs} at once")
-                outcome = _scheduled(sweep, LocalBackend(jobs), poll_s, backend, deadline)
+                outcome = _scheduled(sweep, LocalBackend(jobs), poll_s, backend, deadline, keep)
         except RunInterrupted as stopped:  # a stop (Ctrl-C, --until) is a sitting's end: what finished is
             sweep.write_summaries(command)  # in the tables, and the table says what did
+            keep()
             if (done := getattr(stopped, "outcome", None)) is not None:
                 for line in sweep.table(done):
                     echo(line)
             raise
         sweep.write_summaries(command)
+        keep()
         status = sweep.write_status(outcome, backend)
     for line in sweep.table(outcome):
         echo(line)
@@ -460,7 +474,29 @@ def run_sweep(
     return outcome
 
 
-def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str, deadline: Deadline | None) -> Outcome:
+def _keeping(mirror: Mirror | None, name: str) -> Callable[[], int]:
+    """A call that updates ``mirror`` (nothing without one), its warnings beside the progress line."""
+
+    def keep() -> int:
+        if mirror is None:
+            return 0
+        return mirror.update(lambda line: tqdm.write(f"sweep {name}: {line}", file=sys.stderr))
+
+    return keep
+
+
+def _scheduled(
+    sweep: Sweep,
+    backend: Any,
+    poll_s: float,
+    name: str,
+    deadline: Deadline | None,
+    keep: Callable[[], int],
+) -> Outcome:
+    def on_event(event: str, _phase: Phase, _outcome: Outcome) -> None:
+        if event == "done":
+            keep()
+
     try:
         return schedule(
             sweep.phases,
@@ -469,6 +505,7 @@ def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str, deadline: D
             label=sweep.label,
             retries=sweep.spec.retries,
             poll_s=poll_s,
+            on_event=on_event,
             priority=sweep.priority(),
             deadline=deadline,
         )
@@ -478,7 +515,12 @@ def _scheduled(sweep: Sweep, backend: Any, poll_s: float, name: str, deadline: D
 
 
 def _on_ray(
-    sweep: Sweep, address: str | None, poll_s: float, echo: Callable[[str], None], deadline: Deadline | None
+    sweep: Sweep,
+    address: str | None,
+    poll_s: float,
+    echo: Callable[[str], None],
+    deadline: Deadline | None,
+    keep: Callable[[], int],
 ) -> Outcome:
     from sar.sweep.raybackend import RayBackend, check_nodes, connect
 
@@ -506,7 +548,7 @@ def _on_ray(
             tqdm.write(line, file=sys.stderr)
 
         backend = RayBackend(ray, lambda p: sweep.resources[p.key], sweep.label, echo=said)
-        return _scheduled(sweep, backend, poll_s, "ray", deadline)
+        return _scheduled(sweep, backend, poll_s, "ray", deadline, keep)
     finally:
         ray.shutdown()
 

@@ -1,0 +1,122 @@
+"""Copies of a results folder's small files in a second place, so that finished work outlives the disk
+it ran on (a cluster's scratch space, a machine that is replaced, a session that is cut off).
+
+What is kept is what a result is read from and a later phase needs, never weights: each run's config.yaml,
+metrics.csv, evals.csv, contributions.csv, done.json, sessions.jsonl and eval/*.json, a synergy phase's
+fit.json, synergies.npz and activations.npz (the ablations derive their bases from it), a derived basis's
+basis.json, and an experiment's summary.csv (or summary-<ablation>.csv) and experiment.json. A folder
+seeded from such a copy keeps every finished phase done (:func:`sar.rundir.exported`). No library does
+this selective, resumable copy (rsync would need the filter spelled out and is not on every node), so it
+is written here.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import os
+import shutil
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sar.errors import SarError
+from sar.files import walk_results
+
+KEEP = (
+    "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
+    "activations.npz", "basis.json", "summary*.csv", "experiment.json", "eval/*.json", "sessions.jsonl",
+)  # fmt: skip
+
+
+def small_files(src: Path, *, finished: bool = False) -> Iterator[Path]:
+    """The files under ``src`` that :data:`KEEP` names (relative to their run folder), as paths relative to
+    ``src``; safe beside a sweep that writes ``src`` (checkpoints, which it rotates, are never entered).
+    With ``finished``, a training run that has not finished (config.yaml, no done.json: still training, or
+    stopped) is left out with everything under it."""
+    for here, dirs, files in walk_results(src):
+        if finished and "config.yaml" in files and "done.json" not in files:
+            dirs[:] = []
+            continue
+        dirs[:] = [d for d in dirs if d != "final"]  # the final model: weights only
+        for name in files:
+            rel = f"eval/{name}" if here.name == "eval" else name
+            if any(fnmatch.fnmatch(rel, pattern) for pattern in KEEP):
+                yield (here / name).relative_to(src)
+
+
+def copy_small_files(
+    src: Path, dest: Path, *, finished: bool = False, changed_only: bool = False
+) -> list[Path]:
+    """Copy :func:`small_files` of ``src`` to the same places under ``dest``; returns the copies made.
+    Each lands whole (a temporary name, then a rename), so a copy stopped midway leaves no torn file. With
+    ``changed_only``, a file whose copy has its size and modification time is not copied again."""
+    copied = []
+    for rel in small_files(src, finished=finished):
+        source, target = src / rel, dest / rel
+        try:
+            stat = source.stat()
+        except FileNotFoundError:  # replaced or removed since it was listed
+            continue
+        if changed_only and _same(stat, target):
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_name(f".{target.name}.{os.getpid()}.part")
+        shutil.copy2(source, partial)
+        os.replace(partial, target)
+        copied.append(target)
+    return copied
+
+
+def _same(stat: os.stat_result, target: Path) -> bool:
+    try:
+        there = target.stat()
+    except FileNotFoundError:
+        return False
+    return there.st_size == stat.st_size and int(there.st_mtime) == int(stat.st_mtime)
+
+
+@dataclass
+class Mirror:
+    """Where a sweep keeps copies of its finished phases' small files: pairs of (a folder under the
+    results root, the folder its copy goes to). :meth:`update` copies what is new or changed; a failure
+    (a full disk, a lost mount) is said once and does not stop the sweep, whose results stay in place."""
+
+    pairs: Sequence[tuple[Path, Path]]
+    failed: set[Path] = field(default_factory=set)
+
+    @classmethod
+    def parse(cls, values: Sequence[str], out: Path) -> Mirror:
+        """``--mirror DIR`` (all of ``out``) or ``--mirror SUBFOLDER=DIR`` (``out``/SUBFOLDER only),
+        repeatable. Refused: a copy inside what it copies, or what it copies inside its copy."""
+        pairs = []
+        for value in values:
+            sub, sep, where = value.rpartition("=")
+            if sep and not where:
+                raise SarError(f"--mirror {value!r}: give a folder after '=' (SUBFOLDER=DIR)")
+            src = (out / sub if sub else out).expanduser().resolve()
+            dest = Path(where).expanduser().resolve()
+            if dest == src or src in dest.parents or dest in src.parents:
+                raise SarError(
+                    f"--mirror {value!r}: {dest} and {src} contain one another; give a folder outside the "
+                    "results"
+                )
+            if dest.exists() and not dest.is_dir():
+                raise SarError(f"--mirror {value!r}: {dest} is a file; give a folder")
+            pairs.append((src, dest))
+        return cls(pairs)
+
+    def update(self, warn: Callable[[str], None]) -> int:
+        """Copy the finished phases' new or changed small files; returns how many were copied."""
+        copied = 0
+        for src, dest in self.pairs:
+            if not src.is_dir():
+                continue
+            try:
+                copied += len(copy_small_files(src, dest, finished=True, changed_only=True))
+            except OSError as exc:
+                if dest not in self.failed:
+                    warn(f"mirror: could not copy {src} to {dest} ({exc}); the results stay in {src}")
+                self.failed.add(dest)
+            else:
+                self.failed.discard(dest)
+        return copied
