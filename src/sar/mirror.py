@@ -72,7 +72,7 @@ def _same(stat: os.stat_result, target: Path) -> bool:
         there = target.stat()
     except FileNotFoundError:
         return False
-    return there.st_size == stat.st_size and int(there.st_mtime) == int(stat.st_mtime)
+    return there.st_size == stat.st_size and there.st_mtime_ns == stat.st_mtime_ns  # copy2 keeps it
 
 
 @dataclass
@@ -83,6 +83,7 @@ class Mirror:
 
     pairs: Sequence[tuple[Path, Path]]
     failed: set[Path] = field(default_factory=set)
+    swept: set[Path] = field(default_factory=set)
 
     @classmethod
     def parse(cls, values: Sequence[str], out: Path) -> Mirror:
@@ -112,6 +113,10 @@ class Mirror:
             if not src.is_dir():
                 continue
             try:
+                if dest not in self.swept and dest.is_dir():  # a copy cut short by a kill, once per sweep
+                    for partial in dest.rglob(".*.part"):
+                        partial.unlink(missing_ok=True)
+                    self.swept.add(dest)
                 copied += len(copy_small_files(src, dest, finished=True, changed_only=True))
             except OSError as exc:
                 if dest not in self.failed:
