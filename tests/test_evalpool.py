@@ -73,14 +73,14 @@ def _cmdline(pid: int) -> bytes:
         return b""
 
 
-def _ignores_stop_signals(pid: int) -> bool:
-    """Whether ``pid`` has reached the pool's initialiser, which ignores SIGINT and SIGTERM."""
+def _on_its_own(pid: int) -> bool:
+    """Whether ``pid`` has passed the pool's initialiser's first lines: bound to die with its parent, then
+    in a process group of its own, where the group's signals do not reach it."""
     try:
-        status = Path(f"/proc/{pid}/status").read_text()
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
         return False
-    ignored = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigIgn:")), 16)
-    return all(ignored >> (sig - 1) & 1 for sig in (signal.SIGINT, signal.SIGTERM))
+    return fields[2] == str(pid)  # pgrp
 
 
 def _gone(pid: int) -> bool:
@@ -112,7 +112,7 @@ def _evaluating(run_dir: Path, tmp_path: Path) -> tuple[subprocess.Popen, list[i
 
     def ready() -> bool:
         workers[:] = _pool_workers(proc.pid)
-        return len(workers) == 2 and all(_ignores_stop_signals(w) for w in workers)
+        return len(workers) == 2 and all(_on_its_own(w) for w in workers)
 
     _until(ready, "two evaluating workers", proc)
     return proc, workers

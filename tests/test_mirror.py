@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -19,8 +20,9 @@ def _run(root: Path, *, done: bool) -> Path:
     (root / "checkpoint" / "state.json").write_text("{}")
     if done:
         (root / "done.json").write_text("{}")
-        (root / "eval").mkdir()
+        (root / "eval" / "phi-0.33").mkdir(parents=True)
         (root / "eval" / "env.json").write_text("{}")
+        (root / "eval" / "phi-0.33" / "env.json").write_text("{}")  # a post-hoc phi evaluation
     return root
 
 
@@ -29,13 +31,15 @@ def test_only_finished_runs_small_files_are_copied_and_only_once(tmp_path):
     done = _run(out / "exp" / "seed0" / "play", done=True)
     _run(out / "exp" / "seed0" / "sar", done=False)  # still training: not yet
     (kept / "exp" / "seed0" / "play").mkdir(parents=True)
-    (kept / "exp" / "seed0" / "play" / ".done.json.99.part").write_text("cut short")
+    (kept / "exp" / "seed0" / "play" / f".done.json.{2**22 + 1}.part").write_text("cut short")  # no such pid
+    live = kept / "exp" / "seed0" / "play" / f".summary.csv.{os.getpid()}.part"  # another live sweep's
+    live.write_text("being written")
     mirror = Mirror.parse([str(kept)], out)
     said: list[str] = []
-    assert mirror.update(said.append) == 4
-    copied = sorted(str(p.relative_to(kept)) for p in kept.rglob("*") if p.is_file())
-    names = ("config.yaml", "done.json", "eval/env.json", "metrics.csv")
-    assert copied == [f"exp/seed0/play/{n}" for n in names]
+    assert mirror.update(said.append) == 5
+    copied = sorted(str(p.relative_to(kept)) for p in kept.rglob("*") if p.is_file() and p != live)
+    names = ("config.yaml", "done.json", "eval/env.json", "eval/phi-0.33/env.json", "metrics.csv")
+    assert copied == [f"exp/seed0/play/{n}" for n in names] and live.is_file()
     assert mirror.update(said.append) == 0  # nothing new
     (done / "metrics.csv").write_text("step\n1\n2\n")
     assert mirror.update(said.append) == 1
@@ -52,7 +56,21 @@ def test_a_failed_copy_is_said_once_and_the_sweep_goes_on(tmp_path):
     assert len(said) == 1 and said[0].startswith(f"mirror: could not copy {out} to {tmp_path / 'kept'}")
 
 
-@pytest.mark.parametrize("value", ["=", "exp="])
-def test_an_empty_folder_is_refused(tmp_path, value):
-    with pytest.raises(SarError, match="give a folder after '='"):
-        Mirror.parse([value], tmp_path)
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ("exp=", "give a folder after '='"),
+        ("reorient/../../up=/tmp/x", "SUBFOLDER is a folder under the results"),
+    ],
+)
+def test_a_bad_mirror_is_refused_with_the_fix(tmp_path, value, message):
+    with pytest.raises(SarError, match=message):
+        Mirror.parse([value], tmp_path / "out")
+
+
+def test_a_path_with_an_equals_sign_is_a_folder_and_a_subfolder_maps_under_the_results(tmp_path):
+    out = tmp_path / "out"
+    values = [str(tmp_path / "run=2" / "kept"), f"reorient/quick={tmp_path / 'q'}"]
+    whole, part = Mirror.parse(values, out).pairs
+    assert whole == (out.resolve(), (tmp_path / "run=2" / "kept").resolve())
+    assert part == ((out / "reorient" / "quick").resolve(), (tmp_path / "q").resolve())

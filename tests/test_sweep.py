@@ -446,9 +446,10 @@ def test_a_phase_is_mirrored_as_it_finishes_and_survives_a_killed_sweep(tmp_path
     os.killpg(sweep.pid, signal.SIGKILL)
     sweep.wait(timeout=60)
     assert len(finished) < 4  # copied while the sweep went on, with later training runs still to finish
-    assert (kept / play).read_bytes() == (out / "reorient" / play).read_bytes()
-    assert (kept / play.parent / "config.yaml").is_file() and not list(kept.rglob("*.zip"))
-    assert not list(kept.rglob("*.part"))  # every copy landed whole
+    copies = [p for p in kept.rglob("*") if p.is_file() and not p.name.endswith(".part")]
+    assert kept / play.parent / "config.yaml" in copies and not list(kept.rglob("*.zip"))
+    for copy in copies:  # every copy landed whole (one cut short by the kill is still under its .part name)
+        assert copy.read_bytes() == (out / "reorient" / copy.relative_to(kept)).read_bytes(), copy
 
 
 @pytest.mark.myosuite

@@ -39,16 +39,20 @@ def available_cores() -> list[int]:
     return sorted(os.sched_getaffinity(0))
 
 
-def _start_worker(run_dir: str, env_id: str, which: str, phi: float | None, cores: list[int]) -> None:
+def _start_worker(
+    run_dir: str, env_id: str, which: str, phi: float | None, cores: list[int], parent: int
+) -> None:
     """Worker initialiser: pin to a core of its own, one torch thread, load the policy and env once.
 
-    The evaluating process is in charge of its workers: Ctrl-C or SIGTERM to it (or to the whole process
-    group, as timeout(1) and a sweep's stop send them) interrupts it, and it ends the pool; so the workers
-    ignore both, rather than dying and leaving it a broken pool to report as a failure. If it dies by
-    kill -9 they are killed too (an idle pool worker would otherwise wait on its task queue forever)."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, signal.SIG_IGN)
-    die_with(None, signal.SIGKILL)
+    The evaluating process (``parent``) is in charge of its workers. They die with it, even by kill -9
+    (an idle pool worker would otherwise wait on its task queue forever; checked against ``parent`` so a
+    death before this line counts too). They leave its process group, so that Ctrl-C at a terminal or a
+    group's SIGTERM (timeout(1), a batch system) reaches it alone: it ends the pool, rather than finding
+    its workers dead and reporting a broken pool. SIGINT is ignored for the moment before; SIGTERM keeps
+    its default, which the pool's own clean-up of a broken pool uses."""
+    die_with(parent, signal.SIGKILL)
+    os.setpgid(0, 0)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     identity = mp.current_process()._identity  # 1, 2, ... for the pool's workers
     index = (identity[0] - 1) if identity else 0
     os.sched_setaffinity(0, {cores[index % len(cores)]})
@@ -106,7 +110,7 @@ def evaluate_in_workers(
         workers,
         mp_context=_context(),
         initializer=_start_worker,
-        initargs=(str(run_dir), env_id, which, phi, cores),
+        initargs=(str(run_dir), env_id, which, phi, cores, os.getpid()),
     ) as pool:
         bar = tqdm(total=episodes, desc=f"eval {env_id} ({workers} workers)", unit="ep", disable=not progress,
                    leave=False)  # fmt: skip

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from sar.errors import SarError
 from sar.files import walk_results
+from sar.lifeline import alive
 
 KEEP = (
     "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
@@ -38,8 +39,11 @@ def small_files(src: Path, *, finished: bool = False) -> Iterator[Path]:
             dirs[:] = []
             continue
         dirs[:] = [d for d in dirs if d != "final"]  # the final model: weights only
+        below_eval = (
+            "eval" in here.relative_to(src).parts
+        )  # RUN/eval/<env>.json, RUN/eval/phi-0.33/<env>.json
         for name in files:
-            rel = f"eval/{name}" if here.name == "eval" else name
+            rel = f"eval/{name}" if below_eval else name
             if any(fnmatch.fnmatch(rel, pattern) for pattern in KEEP):
                 yield (here / name).relative_to(src)
 
@@ -61,7 +65,10 @@ def copy_small_files(
             continue
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_name(f".{target.name}.{os.getpid()}.part")
-        shutil.copy2(source, partial)
+        shutil.copyfile(source, partial)
+        os.utime(
+            partial, ns=(stat.st_atime_ns, stat.st_mtime_ns)
+        )  # the listed file's time, not a newer one's
         os.replace(partial, target)
         copied.append(target)
     return copied
@@ -91,9 +98,15 @@ class Mirror:
         repeatable. Refused: a copy inside what it copies, or what it copies inside its copy."""
         pairs = []
         for value in values:
-            sub, sep, where = value.rpartition("=")
-            if sep and not where:
+            sub, sep, where = value.partition("=")
+            if not sep or value.startswith(("/", "~", ".")):  # a path, even one with '=' in it
+                sub, where = "", value
+            elif not where:
                 raise SarError(f"--mirror {value!r}: give a folder after '=' (SUBFOLDER=DIR)")
+            elif Path(sub).is_absolute() or ".." in Path(sub).parts:
+                raise SarError(
+                    f"--mirror {value!r}: SUBFOLDER is a folder under the results, such as reorient/quick"
+                )
             src = (out / sub if sub else out).expanduser().resolve()
             dest = Path(where).expanduser().resolve()
             if dest == src or src in dest.parents or dest in src.parents:
@@ -115,7 +128,9 @@ class Mirror:
             try:
                 if dest not in self.swept and dest.is_dir():  # a copy cut short by a kill, once per sweep
                     for partial in dest.rglob(".*.part"):
-                        partial.unlink(missing_ok=True)
+                        pid = partial.name.rsplit(".", 2)[-2]
+                        if not (pid.isdigit() and alive(int(pid))):  # not another live sweep's
+                            partial.unlink(missing_ok=True)
                     self.swept.add(dest)
                 copied += len(copy_small_files(src, dest, finished=True, changed_only=True))
             except OSError as exc:

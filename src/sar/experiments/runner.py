@@ -90,6 +90,9 @@ def _worker(
     except SarError as exc:  # bad input, said in one line (its attempt's record has it too), not a traceback
         print(f"sar: {exc}", file=sys.stderr)
         raise SystemExit(USER_ERROR_EXIT) from None
+    finally:  # the attempt's end is recorded: a later signal (a second Ctrl-C while an evaluation's pool
+        for sig in (signal.SIGINT, signal.SIGTERM):  # winds down) must not turn the exit into a traceback
+            signal.signal(sig, signal.SIG_IGN)
     if ending is Ending.INTERRUPTED:
         raise SystemExit(INTERRUPTED_EXIT)
     if ending is Ending.BUSY:
@@ -166,7 +169,10 @@ class LocalBackend:
             record = _end_record(phase, attempt)
             if record.get("ending") == Ending.BUSY.value:
                 return Ending.BUSY, str(record.get("detail", ""))
-        if code == INTERRUPTED_EXIT or (self.stopping and code == -signal.SIGTERM):
+        stopped = self.stopping and (
+            code == -signal.SIGTERM or _end_record(phase, attempt).get("ending") == Ending.INTERRUPTED.value
+        )  # told to stop, and it recorded so: whatever its exit code says
+        if code == INTERRUPTED_EXIT or stopped:
             return Ending.INTERRUPTED, "the worker checkpointed and stopped"
         if code is not None and code < 0:
             return Ending.CRASHED, f"worker killed by {signal.Signals(-code).name}"

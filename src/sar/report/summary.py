@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -10,6 +11,7 @@ from typing import Any
 
 from sar.evaluate import EvalResult
 from sar.experiments.phases import EvalPhase, Phase, TrainPhase
+from sar.files import write_text_atomically
 from sar.runconfig import Method, TrainConfig
 from sar.tasks import task_for_env
 
@@ -157,12 +159,13 @@ def variant_of(run_dir: Path) -> str:
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> Path:
+    """The table, written whole (a reader such as :mod:`sar.mirror` never sees half of it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=COLUMNS)
+    writer.writeheader()
+    writer.writerows(rows)
+    return write_text_atomically(path, text.getvalue())
 
 
 def table_cells(
