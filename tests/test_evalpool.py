@@ -100,6 +100,12 @@ def _until(condition, what: str, proc: subprocess.Popen | None = None, cap_s: fl
         time.sleep(0.05)
 
 
+def _as_at_a_terminal() -> None:
+    """SIGINT handled as at a terminal, whatever this test inherited: a background job of a
+    non-interactive shell (a CI script run with &) starts with SIGINT ignored, which Python keeps."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _evaluating(run_dir: Path, tmp_path: Path) -> tuple[subprocess.Popen, list[int]]:
     """`sar eval --workers 2` of far more episodes than it will finish, in a process group of its own,
     once both its workers evaluate."""
@@ -107,6 +113,7 @@ def _evaluating(run_dir: Path, tmp_path: Path) -> tuple[subprocess.Popen, list[i
     proc = subprocess.Popen(
         [str(sar), "eval", str(run_dir), "--env", ENV, "--episodes", "5000", "--workers", "2"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=tmp_path,
+        preexec_fn=_as_at_a_terminal,
     )  # fmt: skip
     workers: list[int] = []
 
