@@ -148,3 +148,31 @@ def test_a_figure_saved_again_from_the_same_data_is_the_same_bytes(tmp_path):
     assert first.read_bytes() == second.read_bytes()
     svg = first.with_suffix(".svg").read_bytes()
     assert svg == second.with_suffix(".svg").read_bytes() and b"<dc:date>" not in svg
+
+
+def test_success_bars_show_the_final_step_beside_any_step(legacy_results, tmp_path):
+    """The claims score Reorient100 at any step and at the final step; the bars show both, side by side."""
+    import matplotlib
+
+    from sar.evaluate import EvalResult
+    from sar.report.figures import bars
+
+    env = "myoHandReorient100-v0"
+    evals = legacy_results / "reorient-quick" / "seed0"
+    series = [
+        (method, colour, [{env: EvalResult.load(evals / method / "eval" / f"{env}.json")}])
+        for method, colour in (("sar", "tab:blue"), ("e2e", "tab:green"))
+    ]
+    with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as <text>, so the labels can be read back
+        figure = bars(series, [env], tmp_path / "bars.png", title="t", key="k")
+    svg = figure.path.with_suffix(".svg").read_text()
+    panels = [svg.index("solved at any step"), svg.index("solved at the final step")]
+    assert panels == sorted(panels)  # any step on the left, the final step on the right
+    for value in (
+        "0.276",
+        "0.280",
+        "0.138",
+        "0.140",
+    ):  # docs/results.md: SAR-RL 0.276/0.138, RL-E2E 0.28/0.14
+        assert f">{value}<" in svg
+    assert "right: at its final step" in figure.caption

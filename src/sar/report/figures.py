@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from sar.evaluate import EvalResult
 from sar.report.collect import Experiment, RunRecord
 from sar.report.stats import bootstrap_mean, curve_band, iqm, probability_of_improvement
 from sar.robots import is_dense
@@ -144,19 +145,32 @@ def learning_curves(
     return Figure(key, title, save_figure(fig, path), caption)
 
 
-Series = tuple[str, str, list[dict[str, float]]]
-"""(label, colour, one {eval env: score} per seed)."""
+Series = tuple[str, str, list[dict[str, EvalResult]]]
+"""(label, colour, one {eval env: evaluation} per seed)."""
 
 
-def bars(series: list[Series], envs: list[str], path: Path, *, title: str, key: str) -> Figure:
-    """Grouped bars: eval envs as groups, one bar per series, mean over seeds with 95% bootstrap errors."""
-    plt = pyplot()
-    metric = task_for_env(envs[0]).metric
-    fig, ax = plt.subplots(figsize=(2.2 + 1.5 * len(envs) + 0.3 * len(series), 4))
+Measure = Callable[[EvalResult], float]
+
+
+def bar_panels(metric: Metric) -> list[tuple[str, Measure]]:
+    """The panels of a bar figure: a success task gets success at any step and at the final step side by
+    side (the claims table scores both: a policy can touch the goal often yet rarely hold it), the others
+    their headline metric."""
+    if metric.is_success:
+        return [
+            ("solved at any step", lambda r: r.success_any),
+            ("solved at the final step", lambda r: r.success_final),
+        ]
+    return [(metric_label(metric, "eval")[1], EvalResult.headline)]
+
+
+def _bar_panel(ax: Any, series: list[Series], envs: list[str], measure: Measure, metric: Metric) -> int:
+    """One panel of :func:`bars`; returns the most seeds behind a bar."""
     width = 0.8 / max(len(series), 1)
     n_max = 0
     for i, (label, colour, per_seed) in enumerate(series):
-        estimates = [bootstrap_mean(v) if (v := [d[e] for d in per_seed if e in d]) else None for e in envs]
+        values = [[measure(d[e]) for d in per_seed if e in d] for e in envs]
+        estimates = [bootstrap_mean(v) if v else None for v in values]
         xs = np.arange(len(envs)) + (i - (len(series) - 1) / 2) * width
         heights = [e.value if e else np.nan for e in estimates]
         errors = np.array([[e.value - e.lo, e.hi - e.value] if e else [0, 0] for e in estimates]).T
@@ -165,25 +179,39 @@ def bars(series: list[Series], envs: list[str], path: Path, *, title: str, key: 
         drawn = ax.bar(xs, heights, width, yerr=errors if n > 1 else None, capsize=3, color=colour,
                        label=f"{label} ({seeds_text(n)})")  # fmt: skip
         # the value on each bar: a success rate of 0 is otherwise a blank plot that looks broken
-        ax.bar_label(
-            drawn,
-            [(f"{h:.3f}" if metric.is_success else f"{h:,.0f}") if np.isfinite(h) else "" for h in heights],
-            fontsize=7,
-            padding=2,
-        )
+        shape = "{:.3f}" if metric.is_success else "{:,.0f}"
+        shown = [shape.format(h) if np.isfinite(h) else "" for h in heights]
+        ax.bar_label(drawn, shown, fontsize=7, padding=2)
     ax.set_xticks(np.arange(len(envs)), [task_for_env(e).name for e in envs])
-    ax.set_ylabel(metric_label(metric, "eval")[1])
-    if metric.is_success:
-        ax.set_ylim(0, 1)
-    ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=8)
+    return n_max
+
+
+def bars(series: list[Series], envs: list[str], path: Path, *, title: str, key: str) -> Figure:
+    """Grouped bars: eval envs as groups, one bar per series, mean over seeds with 95% bootstrap errors;
+    one panel per measure of :func:`bar_panels`."""
+    plt = pyplot()
+    metric = task_for_env(envs[0]).metric
+    panels = bar_panels(metric)
+    size = ((2.2 + 1.5 * len(envs) + 0.3 * len(series)) * (1 + 0.6 * (len(panels) - 1)), 4)
+    fig, axes = plt.subplots(1, len(panels), figsize=size, sharey=True, squeeze=False)
+    n_max = 0
+    for ax, (panel, measure) in zip(axes[0], panels, strict=True):
+        n_max = max(n_max, _bar_panel(ax, series, envs, measure, metric))
+        if metric.is_success:
+            ax.set_ylim(0, 1)
+            ax.set_title(panel, fontsize=9)
+    axes[0][0].set_ylabel("success rate" if metric.is_success else panels[0][0])
+    axes[0][-1].legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
     caption = f"{title}: mean over {seeds_text(n_max)} each; error bars: 95% bootstrap interval (2+ seeds)."
+    if len(panels) > 1:
+        caption += " Left: success at any step of the episode; right: at its final step."
     return Figure(key, title, save_figure(fig, path), caption)
 
 
-def scores_of(runs: list[RunRecord]) -> list[dict[str, float]]:
-    return [{env: result.headline() for env, result in r.evals.items()} for r in runs]
+def scores_of(runs: list[RunRecord]) -> list[dict[str, EvalResult]]:
+    return [dict(r.evals) for r in runs]
 
 
 def score_bars(experiment: Experiment, runs: list[RunRecord], path: Path, *, title: str, key: str) -> Figure:
