@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -176,3 +177,33 @@ def test_success_bars_show_the_final_step_beside_any_step(legacy_results, tmp_pa
     ):  # docs/results.md: SAR-RL 0.276/0.138, RL-E2E 0.28/0.14
         assert f">{value}<" in svg
     assert "right: at its final step" in figure.caption
+
+
+def test_the_phi_figure_scores_each_phi_at_any_step_and_at_the_final_step(tmp_path):
+    """SAR-RL trained at each phi (the main run at 0.66, a phi run beside it), both success measures, per
+    seed; the figure is drawn from them. The phi run here is the committed seed-0 reference-decoding run
+    moved into a phi folder with its phi set to 0, so that its scores differ from the main run's."""
+    from sar.evaluate import EvalResult
+    from sar.report.ablations import ablation_figures, phi_points
+
+    source = Path(__file__).parent.parent / "docs" / "results" / "reorient-quick-campaign"
+    if not (source / "seed0" / "ablations" / "decoding" / "direct" / "done.json").is_file():
+        pytest.skip("the campaign's seed-0 decoding run is not in this checkout")
+    root = tmp_path / "reorient-quick"
+    root.mkdir()
+    shutil.copy(source / "experiment.json", root / "experiment.json")
+    for name in ("play", "synergies", "sar"):
+        shutil.copytree(source / "seed0" / name, root / "seed0" / name)
+    phi0 = root / "seed0" / "ablations" / "phi" / "phi-0"
+    shutil.copytree(source / "seed0" / "ablations" / "decoding" / "direct", phi0)
+    config = phi0 / "config.yaml"
+    config.write_text(config.read_text().replace("phi: 0.66", "phi: 0.0"))
+    env = "myoHandReorient100-v0"
+    main, changed = (EvalResult.load(d / "eval" / f"{env}.json") for d in (root / "seed0" / "sar", phi0))
+    experiment = next(e for e in find_experiments(tmp_path) if e.root == root)
+    assert phi_points(experiment, env) == {
+        "solved at any step": {0.0: [changed.success_any], 0.66: [main.success_any]},
+        "solved at the final step": {0.0: [changed.success_final], 0.66: [main.success_final]},
+    }
+    figures, _ = ablation_figures(experiment, tmp_path / "out")
+    assert "ablation-phi" in {f.key for f in figures} and (tmp_path / "out" / "ablation-phi.png").is_file()

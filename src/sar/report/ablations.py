@@ -14,6 +14,7 @@ from sar.report.figures import (
     COLOURS,
     Figure,
     Missing,
+    bar_panels,
     bars,
     metric_label,
     pyplot,
@@ -42,24 +43,37 @@ def _errorbar(ax, xs: list[float], per_x: list[list[float]], **kwargs) -> int:
     return n
 
 
-def phi_trained(experiment: Experiment, env_id: str, path: Path) -> Figure:
-    """Final success of SAR-RL trained at each phi (the main run is the recipe's phi)."""
-    plt = pyplot()
+def phi_points(experiment: Experiment, env_id: str) -> dict[str, dict[float, list[float]]]:
+    """Per measure of :func:`bar_panels` (a success task: any step and final step), the per-seed scores on
+    ``env_id`` of SAR-RL trained at each phi (the main run is the recipe's phi)."""
     runs = [
         r
         for r in experiment.runs
         if r.method == "sar" and (r.role == "target" or r.variant.startswith("phi/"))
     ]
-    by_phi: dict[float, list[float]] = {}
-    for r in runs:
-        if env_id in r.evals:
-            by_phi.setdefault(r.config.phi, []).append(r.evals[env_id].headline())
-    phis = sorted(by_phi)
+    points: dict[str, dict[float, list[float]]] = {}
+    for label, measure in bar_panels(task_for_env(env_id).metric):
+        by_phi = points.setdefault(label, {})
+        for r in sorted(runs, key=lambda r: r.config.seed):
+            if env_id in r.evals:
+                by_phi.setdefault(r.config.phi, []).append(measure(r.evals[env_id]))
+    return points
+
+
+def phi_trained(experiment: Experiment, env_id: str, path: Path) -> Figure:
+    """Final success of SAR-RL trained at each phi: solid at any step, dashed at the final step."""
+    plt = pyplot()
+    metric = task_for_env(env_id).metric
     fig, ax = plt.subplots(figsize=(6.4, 4))
-    n = _errorbar(ax, phis, [by_phi[p] for p in phis], color=COLOURS["sar"], label="SAR-RL trained at phi")
+    n = 0
+    for (label, by_phi), style in zip(phi_points(experiment, env_id).items(), ("-", "--"), strict=False):
+        phis = sorted(by_phi)
+        name = f"SAR-RL trained at phi, {label}" if metric.is_success else "SAR-RL trained at phi"
+        n = _errorbar(ax, phis, [by_phi[p] for p in phis], color=COLOURS["sar"], ls=style, label=name)
     ax.set_xlabel("phi, the weight of SAR in the action (0: plain RL, 1: synergies only)")
-    ax.set_ylabel(metric_label(task_for_env(env_id).metric, "eval")[1])
-    ax.set_ylim(0, 1)
+    ax.set_ylabel("success rate" if metric.is_success else metric_label(metric, "eval")[1])
+    if metric.is_success:
+        ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"{task_for_env(env_id).name}: training at each phi ({seeds_text(n)})", fontsize=10)
@@ -67,6 +81,8 @@ def phi_trained(experiment: Experiment, env_id: str, path: Path) -> Figure:
         f"SAR-RL trained on {env_id} at each blend weight phi and evaluated there; mean over seeds, 95% "
         "bootstrap interval with 2+ seeds (paper, appendix: training performance at different values of phi)."
     )
+    if metric.is_success:
+        caption += " Solid: success at any step of the episode; dashed: at its final step."
     return Figure("ablation-phi", "Blend weight, trained at each phi", save_figure(fig, path), caption)
 
 
