@@ -194,6 +194,7 @@ def test_the_phi_figure_scores_each_phi_at_any_step_and_at_the_final_step(tmp_pa
     shutil.copy(source / "experiment.json", root / "experiment.json")
     for name in ("play", "synergies", "sar"):
         shutil.copytree(source / "seed0" / name, root / "seed0" / name)
+    shutil.copytree(source / "seed1" / "sar", root / "seed1" / "sar")  # phi 0.66 only: left out of the points
     phi0 = root / "seed0" / "ablations" / "phi" / "phi-0"
     shutil.copytree(source / "seed0" / "ablations" / "decoding" / "direct", phi0)
     config = phi0 / "config.yaml"
