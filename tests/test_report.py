@@ -169,12 +169,8 @@ def test_success_bars_show_the_final_step_beside_any_step(legacy_results, tmp_pa
     svg = figure.path.with_suffix(".svg").read_text()
     panels = [svg.index("solved at any step"), svg.index("solved at the final step")]
     assert panels == sorted(panels)  # any step on the left, the final step on the right
-    for value in (
-        "0.276",
-        "0.280",
-        "0.138",
-        "0.140",
-    ):  # docs/results.md: SAR-RL 0.276/0.138, RL-E2E 0.28/0.14
+    # docs/results.md: SAR-RL 0.276 at any step / 0.138 at the final step, RL-E2E 0.28 / 0.14
+    for value in ("0.276", "0.280", "0.138", "0.140"):
         assert f">{value}<" in svg
     assert "right: at its final step" in figure.caption
 

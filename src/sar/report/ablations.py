@@ -49,17 +49,15 @@ def phi_points(experiment: Experiment, env_id: str) -> dict[str, dict[float, lis
     runs = [
         r
         for r in experiment.runs
-        if r.method == "sar" and (r.role == "target" or r.variant.startswith("phi/"))
+        if r.method == "sar" and (r.role == "target" or r.variant.startswith("phi/")) and env_id in r.evals
     ]
-    runs = [r for r in runs if env_id in r.evals]
     seeds_at = [{r.config.seed for r in runs if r.config.phi == phi} for phi in {r.config.phi for r in runs}]
     common = set.intersection(*seeds_at) if seeds_at else set()  # every phi on the same seeds, as the claims
     points: dict[str, dict[float, list[float]]] = {}
     for label, measure in bar_panels(task_for_env(env_id).metric):
         by_phi = points.setdefault(label, {})
-        for r in sorted(runs, key=lambda r: r.config.seed):
-            if r.config.seed in common:
-                by_phi.setdefault(r.config.phi, []).append(measure(r.evals[env_id]))
+        for r in sorted((r for r in runs if r.config.seed in common), key=lambda r: r.config.seed):
+            by_phi.setdefault(r.config.phi, []).append(measure(r.evals[env_id]))
     return points
 
 
