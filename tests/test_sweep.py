@@ -80,6 +80,8 @@ def _write(path: Path, data: object) -> Path:
         ({"workers": 4}, "unknown parameter 'workers'; valid: name, out, preset"),
         ({"runs": []}, "runs must be a non-empty list"),
         ({"name": "a b"}, "must be letters, digits"),
+        ({"runs": [{"experiment": "reorient", "hold": " "}]}, r"\(reorient\).hold must be the reason"),
+        ({"runs": [{"experiment": "reorient-phi", "hold": True}]}, r"hold must be the reason in words, e.g."),
     ],
 )
 def test_a_bad_spec_is_refused_with_the_field_and_the_fix(change, message):
@@ -95,6 +97,43 @@ def test_a_preferred_node_is_kept_in_the_spec_and_shown_by_the_dry_run(tmp_path)
     lines = Sweep.of(spec).describe()
     train = [line for line in lines if "seed0/e2e:" in line]
     assert train and train[0].endswith("[1 CPU, on Ray preferring node:10.0.0.2: 0.01]")
+
+
+def test_a_held_entry_is_planned_and_costed_but_never_started(tmp_path):
+    """evidence.yaml's item 7 waits for issue 19's pick: `--until` must not fill a free core with it."""
+    from datetime import datetime, timedelta
+
+    from sar.sweep import run_sweep
+
+    why = "waits for the time-to-result pick"
+    shipped = {"experiment": "reorient", "methods": ["sar"], "transfer": False}
+    waiting = {"experiment": "reorient", "methods": ["curr"], "transfer": False, "hold": why}
+    spec = parse_spec({"preset": "quick", "seeds": [0], "runs": [shipped, waiting]}, out=tmp_path / "a")
+    assert spec.to_dict()["runs"][1]["hold"] == why and "hold" not in spec.to_dict()["runs"][0]
+    sweep = Sweep.of(spec)
+    held = {sweep.label(p) for p in sweep.phases if p.key in sweep.held}
+    assert held == {"reorient/quick/seed0/curr", "reorient/quick/seed0/curr/eval"}  # play is shared: it runs
+    assert {sweep.label(p) for p in sweep.runnable} == {sweep.label(p) for p in sweep.phases} - held
+    lines = sweep.describe(jobs=2, until=datetime.now() + timedelta(days=30))
+    assert f"  held, never started by a sweep (2 phases): {why}" in lines
+    assert any(x.startswith("  [held  ] reorient/quick/seed0/curr: train curr") for x in lines)
+    (forecast,) = [x for x in lines if "training runs to finish:" in x]
+    assert "seed0/sar" in forecast and "curr" not in forecast
+    hours, _, _ = sweep.estimate()  # held runs still count in what is left
+    assert sum(h for *_, h in sweep.left_by_folder()) == pytest.approx(hours)
+    assert next(x for x in sweep.table(None) if "seed0/curr " in x).startswith("held ")
+    # an entry whose every phase is held: a sweep starts nothing, writes nothing and says why
+    alone = Sweep.of(parse_spec({"preset": "quick", "seeds": [0], "runs": [waiting]}, out=tmp_path / "b"))
+    assert not alone.runnable and len(alone.held) == 3  # play, RL+Curr, its evaluation
+    said: list[str] = []
+    outcome = run_sweep(alone, backend="local", address=None, jobs=1, command="sar sweep", echo=said.append)
+    assert outcome is None and not (tmp_path / "b").exists()
+    assert said[0].startswith("sweep sweep: every phase not held is done; 3 phases held (the hold of their")
+    two = [waiting, {**waiting, "experiment": "locomotion"}]
+    folders = Sweep.of(parse_spec({"preset": "quick", "seeds": [0], "runs": [shipped, *two]}, out=tmp_path))
+    (line,) = [x for x in folders.describe(jobs=1) if x.startswith("  left by folder: ")]
+    assert "reorient/quick" in line and "locomotion/quick" in line and "runs, held)" in line
+    assert re.search(r"reorient/quick [\d.]+ core-hours \(\d runs\)", line)  # play and sar-rl run
 
 
 def test_a_bad_spec_is_refused_before_anything_starts(tmp_path):

@@ -119,10 +119,17 @@ class Sweep:
     phases: list[Phase]
     resources: dict[Any, Resources]
     owner: dict[Any, RunSpec]
+    held: dict[Any, str]
+    """Phases that only entries with a ``hold`` plan, with its reason: never started (:attr:`runnable`)."""
 
     @classmethod
     def of(cls, spec: SweepSpec) -> Sweep:
         return cls(spec, *expand(spec))
+
+    @property
+    def runnable(self) -> list[Phase]:
+        """The phases a sweep runs: all but the held ones."""
+        return [p for p in self.phases if p.key not in self.held]
 
     def label(self, phase: Phase) -> str:
         try:
@@ -133,6 +140,8 @@ class Sweep:
     def state(self, phase: Phase) -> str:
         if phase.done():
             return "done"
+        if phase.key in self.held:
+            return "held"
         started = isinstance(phase, TrainPhase) and checkpoint_step(phase.run_dir) is not None
         return "resume" if started else "todo"
 
@@ -238,7 +247,7 @@ class Sweep:
         deadline = self.deadline(at, speeds, lambda: clock["t"])
         keys = {p.key for p in self.phases}
         finished = {p.key for p in self.phases if p.done()}
-        pending = critical_path_order([p for p in self.phases if p.key not in finished], self.priority())
+        pending = critical_path_order([p for p in self.runnable if p.key not in finished], self.priority())
         running: list[tuple[float, Any]] = []  # (end, phase)
         finishing: list[Any] = []
         stopped: list[Any] = []
@@ -295,8 +304,16 @@ class Sweep:
         hours, left, source = self.estimate(measured)
         lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours ({source})")
         if len(folders := self.left_by_folder(measured)) > 1:
-            parts = [f"{f} {h:.1f} core-hours ({_plural(n, 'run', 'runs')})" for f, n, h in folders]
+            held = self.held_folders()
+            parts = [
+                f"{f} {h:.1f} core-hours ({_plural(n, 'run', 'runs')}{', held' if f in held else ''})"
+                for f, n, h in folders
+            ]
             lines.append("  left by folder: " + ", ".join(parts))
+        waiting = [self.held[p.key] for p in self.phases if p.key in self.held and not p.done()]
+        for why in dict.fromkeys(waiting):  # one line per reason, in plan order
+            count = _plural(waiting.count(why), "phase", "phases")
+            lines.append(f"  held, never started by a sweep ({count}): {why}")
         if until is not None:
             lines.append(self.forecast(jobs or self.default_jobs(), until, measured))
         speeds = measured[0]
@@ -316,11 +333,26 @@ class Sweep:
                 lines.append(note)
         return lines
 
+    def held_folders(self) -> set[str]:
+        """Experiment folders (as :meth:`left_by_folder` names them) whose training left is all held."""
+        left = [p for p in self.phases if isinstance(p, TrainPhase) and not p.done()]
+        folder = {p.key: "/".join(Path(self.label(p)).parts[:2]) for p in left}
+        free = {folder[p.key] for p in left if p.key not in self.held}
+        return {folder[p.key] for p in left if p.key in self.held} - free
+
+    def status(self, phase: Phase, outcome: Outcome | None) -> str:
+        """A phase's status for the table and status.json: the invocation's, or held, done, pending."""
+        if phase.key in self.held and not phase.done():
+            return "held"
+        if outcome:
+            return outcome.status(phase)
+        return "already done" if phase.done() else "pending"
+
     def table(self, outcome: Outcome | None) -> list[str]:
         """Each phase's status, attempts in this invocation, and where its results (or its log) are."""
         rows = [("status", "tries", "phase", "results")]
         for phase in self.phases:
-            status = outcome.status(phase) if outcome else ("already done" if phase.done() else "pending")
+            status = self.status(phase, outcome)
             tries = str(outcome.tries.get(phase.key, 0)) if outcome else "0"
             attempted = bool(outcome and outcome.tries.get(phase.key))  # one refused up front was not
             where = str(phase.log_path) if status == "FAILED" and attempted else str(phase.key)
@@ -338,9 +370,7 @@ class Sweep:
             phases.append(
                 {
                     "phase": self.label(phase),
-                    "status": outcome.status(phase)
-                    if outcome
-                    else ("already done" if phase.done() else "pending"),
+                    "status": self.status(phase, outcome),
                     "tries": outcome.tries.get(phase.key, 0) if outcome else 0,
                     "attempts": len([a for a in read_attempts(phase) if a.get("event") == "start"]),
                     "detail": outcome.details.get(phase.key, "") if outcome else "",
@@ -443,8 +473,15 @@ def run_sweep(
     if backend == "ray" and not spec.out.is_absolute():
         raise SarError(f"out {spec.out}: give an absolute path on a file system every node mounts")
     keep = _keeping(mirror, spec.name)
-    if all(p.done() for p in sweep.phases):
-        echo(f"sweep {spec.name}: all {len(sweep.phases)} phases are already done; nothing to run")
+    if all(p.done() for p in sweep.runnable):
+        held = sum(1 for p in sweep.phases if p.key in sweep.held and not p.done())
+        if held:
+            echo(
+                f"sweep {spec.name}: every phase not held is done; {_plural(held, 'phase', 'phases')} held "
+                "(the hold of their entries in the sweep file says why); nothing to run"
+            )
+        else:
+            echo(f"sweep {spec.name}: all {len(sweep.phases)} phases are already done; nothing to run")
         for line in sweep.table(None):
             echo(line)
         keep()
@@ -516,7 +553,7 @@ def _scheduled(
 
     try:
         return schedule(
-            sweep.phases,
+            sweep.runnable,
             backend,
             desc=f"sweep {sweep.spec.name}",
             label=sweep.label,

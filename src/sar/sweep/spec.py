@@ -14,10 +14,15 @@ runs:
   - experiment: reorient-phi
     phi: [0.0, 0.33, 1.0]
   - experiment: reorient-first-last
+  - experiment: reorient        # planned, listed and costed by the dry run, never started
+    preset: fast
+    hold: "waits for the time-to-result measurement to pick the fast preset"
 ```
 
 Runs that plan the same phase (the ``reorient`` play run and synergy fit are planned by every reorient
-ablation too) share it: it is run once, before all of them.
+ablation too) share it: it is run once, before all of them. An entry with a ``hold`` (its reason, in words)
+is part of the plan but waits: a sweep starts none of its phases (``--until`` would otherwise fill a free
+core with them) unless an entry without a hold plans them too; deleting the line releases them.
 """
 
 from __future__ import annotations
@@ -42,7 +47,7 @@ ORDERS = ("critical-path", "file")
 """How free slots pick among ready training phases: the longest chain of samples left first, or the entries
 in file order (within an entry, runs already started first, then by critical path): a campaign whose items
 should land one after another."""
-RUN_KEYS = ("experiment", "preset", "seeds", "resources")
+RUN_KEYS = ("experiment", "preset", "seeds", "resources", "hold")
 RECIPE_KEYS = ("methods", "transfer")
 """What a recipe (``reorient``, ``locomotion``) takes besides :data:`RUN_KEYS`."""
 GRIDS: dict[str, str] = {
@@ -78,6 +83,8 @@ class RunSpec:
     transfer: bool = True
     grid: tuple[float | str, ...] = ()
     """The ablation's values (empty: its defaults)."""
+    hold: str = ""
+    """Why the entry's phases wait (empty: they run): planned, listed and costed, never started."""
 
     def phases(self, out: Path) -> list[Phase]:
         if self.experiment in ABLATIONS:
@@ -121,6 +128,8 @@ class SweepSpec:
             if run.experiment in GRIDS:
                 values = run.grid or ABLATIONS[run.experiment].values
                 entry[GRIDS[run.experiment]] = list(values)
+            if run.hold:
+                entry["hold"] = run.hold
             runs.append(entry)
         return {"name": self.name, "out": str(self.out), "retries": self.retries, "order": self.order,
                 "runs": runs}  # fmt: skip
@@ -237,9 +246,15 @@ def _run(entry: Any, defaults: Mapping[str, Any], where: str) -> RunSpec:
         raise SpecError(f"{where}: no seeds; add seeds: [0, 1, 2] to the run or the sweep")
     seeds = _seeds(entry.get("seeds", defaults.get("seeds")), where)
     resources = _resources(entry.get("resources", defaults.get("resources")), where)
+    hold = entry.get("hold", "")
+    if not isinstance(hold, str) or ("hold" in entry and not hold.strip()):
+        raise SpecError(
+            f'{where}.hold must be the reason in words, e.g. hold: "waits for the benchmark"; got {hold!r}'
+        )
+    hold = hold.strip()
     if experiment not in RECIPES:
         grid = _grid(experiment, entry[GRIDS[experiment]], where) if GRIDS.get(experiment) in entry else ()
-        return RunSpec(experiment, preset, seeds, resources, grid=grid)
+        return RunSpec(experiment, preset, seeds, resources, grid=grid, hold=hold)
     methods_value = entry.get("methods", "sar,e2e,curr")
     if not isinstance(methods_value, (str, list)):
         raise SpecError(f"{where}.methods must be a list like [sar, e2e]; got {methods_value!r}")
@@ -251,8 +266,9 @@ def _run(entry: Any, defaults: Mapping[str, Any], where: str) -> RunSpec:
     if not isinstance(transfer, bool):
         raise SpecError(f"{where}.transfer must be true or false; got {transfer!r}")
     return RunSpec(
-        experiment, preset, seeds, resources, methods=tuple(m.value for m in methods), transfer=transfer
-    )
+        experiment, preset, seeds, resources, methods=tuple(m.value for m in methods), transfer=transfer,
+        hold=hold,
+    )  # fmt: skip
 
 
 def parse_spec(data: Any, *, source: str = "spec", out: Path | None = None) -> SweepSpec:
@@ -318,15 +334,24 @@ def parse_grid(options: Sequence[str]) -> dict[str, Any]:
     return grid
 
 
-def expand(spec: SweepSpec) -> tuple[list[Phase], dict[Any, Resources], dict[Any, RunSpec]]:
-    """Every phase of the sweep once, in an order that respects dependencies; the resources of each, and
-    the (first) run entry that planned it. Two entries that plan different work into one folder are refused.
+def expand(
+    spec: SweepSpec,
+) -> tuple[list[Phase], dict[Any, Resources], dict[Any, RunSpec], dict[Any, str]]:
+    """Every phase of the sweep once, in an order that respects dependencies; the resources of each, the
+    (first) run entry that planned it, and the held ones with their reason: phases that only entries with a
+    ``hold`` plan. Two entries that plan different work into one folder are refused.
     """
     phases: dict[Any, Phase] = {}
     resources: dict[Any, Resources] = {}
     owner: dict[Any, RunSpec] = {}
+    reasons: dict[Any, str] = {}
+    free: set[Any] = set()
     for run in spec.runs:
         for phase in run.phases(spec.out):
+            if run.hold:
+                reasons.setdefault(phase.key, run.hold)
+            else:
+                free.add(phase.key)
             if phase.key in phases:
                 if phases[phase.key] != phase:
                     raise SpecError(
@@ -337,4 +362,5 @@ def expand(spec: SweepSpec) -> tuple[list[Phase], dict[Any, Resources], dict[Any
             phases[phase.key] = phase
             owner[phase.key] = run
             resources[phase.key] = run.resources if isinstance(phase, TrainPhase) else Resources(1.0, 0.0)
-    return list(phases.values()), resources, owner
+    held = {key: why for key, why in reasons.items() if key not in free}
+    return list(phases.values()), resources, owner, held
