@@ -386,7 +386,8 @@ def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
     for k, (name, s) in enumerate(result["candidates"].items()):
         colour = "0.35" if name == "reference" else f"C{k}"
-        label = f"{name} ({len(s['seeds'])} seeds)"
+        n = len(s["seeds"])
+        label = f"{name} ({n} seed{'' if n == 1 else 's'})"
         c = s["curve"]
         axes[0].plot(np.array(c["samples"]) / 1e3, c["mean"], marker=".", color=colour, label=label)
         axes[0].fill_between(np.array(c["samples"]) / 1e3, c["lo"], c["hi"], color=colour, alpha=0.2)
