@@ -137,6 +137,14 @@ class Sweep:
         except ValueError:
             return str(phase.key)
 
+    def folder(self, phase: Phase) -> str:
+        """Its experiment folder, ``recipe/preset``: the first two parts of its label."""
+        return "/".join(Path(self.label(phase)).parts[:2])
+
+    def held_left(self) -> list[Phase]:
+        """The held phases not done yet, in plan order."""
+        return [p for p in self.phases if p.key in self.held and not p.done()]
+
     def state(self, phase: Phase) -> str:
         if phase.done():
             return "done"
@@ -205,7 +213,7 @@ class Sweep:
         left: dict[str, list[float]] = {}
         for phase in self.phases:
             if isinstance(phase, TrainPhase) and not phase.done():
-                folder = "/".join(Path(self.label(phase)).parts[:2])
+                folder = self.folder(phase)
                 seconds = self.seconds_left(phase, speeds) or 0.0
                 runs, total = left.get(folder, [0, 0.0])
                 left[folder] = [runs + 1, total + seconds]
@@ -310,7 +318,7 @@ class Sweep:
                 for f, n, h in folders
             ]
             lines.append("  left by folder: " + ", ".join(parts))
-        waiting = [self.held[p.key] for p in self.phases if p.key in self.held and not p.done()]
+        waiting = [self.held[p.key] for p in self.held_left()]
         for why in dict.fromkeys(waiting):  # one line per reason, in plan order
             count = _plural(waiting.count(why), "phase", "phases")
             lines.append(f"  held, never started by a sweep ({count}): {why}")
@@ -336,9 +344,8 @@ class Sweep:
     def held_folders(self) -> set[str]:
         """Experiment folders (as :meth:`left_by_folder` names them) whose training left is all held."""
         left = [p for p in self.phases if isinstance(p, TrainPhase) and not p.done()]
-        folder = {p.key: "/".join(Path(self.label(p)).parts[:2]) for p in left}
-        free = {folder[p.key] for p in left if p.key not in self.held}
-        return {folder[p.key] for p in left if p.key in self.held} - free
+        free = {self.folder(p) for p in left if p.key not in self.held}
+        return {self.folder(p) for p in left if p.key in self.held} - free
 
     def status(self, phase: Phase, outcome: Outcome | None) -> str:
         """A phase's status for the table and status.json: the invocation's, or held, done, pending."""
@@ -474,8 +481,7 @@ def run_sweep(
         raise SarError(f"out {spec.out}: give an absolute path on a file system every node mounts")
     keep = _keeping(mirror, spec.name)
     if all(p.done() for p in sweep.runnable):
-        held = sum(1 for p in sweep.phases if p.key in sweep.held and not p.done())
-        if held:
+        if held := len(sweep.held_left()):
             echo(
                 f"sweep {spec.name}: every phase not held is done; {_plural(held, 'phase', 'phases')} held "
                 "(the hold of their entries in the sweep file says why); nothing to run"

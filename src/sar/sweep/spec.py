@@ -247,7 +247,7 @@ def _run(entry: Any, defaults: Mapping[str, Any], where: str) -> RunSpec:
     seeds = _seeds(entry.get("seeds", defaults.get("seeds")), where)
     resources = _resources(entry.get("resources", defaults.get("resources")), where)
     hold = entry.get("hold", "")
-    if not isinstance(hold, str) or ("hold" in entry and not hold.strip()):
+    if "hold" in entry and (not isinstance(hold, str) or not hold.strip()):
         raise SpecError(
             f'{where}.hold must be the reason in words, e.g. hold: "waits for the benchmark"; got {hold!r}'
         )
