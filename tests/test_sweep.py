@@ -119,8 +119,13 @@ def test_a_held_entry_is_planned_and_costed_but_never_started(tmp_path):
     assert any(x.startswith("  [held  ] reorient/quick/seed0/curr: train curr") for x in lines)
     (forecast,) = [x for x in lines if "training runs to finish:" in x]
     assert "seed0/sar" in forecast and "curr" not in forecast
-    hours, _, _ = sweep.estimate()  # held runs still count in what is left
-    assert sum(h for *_, h in sweep.left_by_folder()) == pytest.approx(hours)
+    hours, _, _ = sweep.estimate()  # held runs still count in what is left, and are said apart
+    ((folder, runs, total, held_runs, held_hours),) = sweep.left_by_folder()
+    assert (folder, runs, held_runs) == ("reorient/quick", 3, 1) and total == pytest.approx(hours)
+    curr = next(p for p in sweep.phases if sweep.label(p) == "reorient/quick/seed0/curr")
+    assert held_hours == pytest.approx(sweep.seconds_left(curr, sweep.speeds()[0]) / 3600)
+    (left,) = [x for x in lines if x.startswith("  left: ")]
+    assert f"about {hours:.1f} core-hours, {held_hours:.1f} of them held (" in left
     assert next(x for x in sweep.table(None) if "seed0/curr " in x).startswith("held ")
     # an entry whose every phase is held: a sweep starts nothing, writes nothing and says why
     alone = Sweep.of(parse_spec({"preset": "quick", "seeds": [0], "runs": [waiting]}, out=tmp_path / "b"))
@@ -132,8 +137,9 @@ def test_a_held_entry_is_planned_and_costed_but_never_started(tmp_path):
     two = [waiting, {**waiting, "experiment": "locomotion"}]
     folders = Sweep.of(parse_spec({"preset": "quick", "seeds": [0], "runs": [shipped, *two]}, out=tmp_path))
     (line,) = [x for x in folders.describe(jobs=1) if x.startswith("  left by folder: ")]
-    assert "reorient/quick" in line and "locomotion/quick" in line and "runs, held)" in line
-    assert re.search(r"reorient/quick [\d.]+ core-hours \(\d runs\)", line)  # play and sar-rl run
+    assert re.search(r"locomotion/quick [\d.]+ core-hours \(2 runs, held\)", line)  # play and RL+Curr
+    # reorient/quick: play and SAR-RL run, its RL+Curr is held
+    assert re.search(r"reorient/quick [\d.]+ core-hours \(3 runs, 1 of them held: [\d.]+ core-hours\)", line)
 
 
 def test_a_bad_spec_is_refused_before_anything_starts(tmp_path):
@@ -229,13 +235,17 @@ def test_the_dry_run_says_what_each_experiment_folder_still_costs(tmp_path):
     runs = [{"experiment": e, "methods": ["e2e"], "transfer": False} for e in ("reorient", "locomotion")]
     sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0, 1], "runs": runs}, out=tmp_path))
     folders = sweep.left_by_folder()
-    assert [(f, n) for f, n, _ in folders] == [("reorient/quick", 2), ("locomotion/quick", 2)]
-    for folder, _, hours in folders:  # nothing measured: 120 samples/s at 0.25 updates per sample
+    expected = [("reorient/quick", 2, 0), ("locomotion/quick", 2, 0)]
+    assert [(f.folder, f.runs, f.held_runs) for f in folders] == expected
+    for folder, _, hours, *_ in folders:  # nothing measured: 120 samples/s at 0.25 updates per sample
         samples = sum(p.steps for p in sweep.phases if isinstance(p, TrainPhase) and folder in str(p.key))
         assert hours == pytest.approx(samples / 120 / 3600)
-    assert sum(h for *_, h in folders) == pytest.approx(sweep.estimate()[0])
-    (line,) = [x for x in sweep.describe(jobs=1) if x.startswith("  left by folder: ")]
-    assert line == "  left by folder: " + ", ".join(f"{f} {h:.1f} core-hours (2 runs)" for f, _, h in folders)
+    assert sum(f.hours for f in folders) == pytest.approx(sweep.estimate()[0])
+    lines = sweep.describe(jobs=1)
+    (line,) = [x for x in lines if x.startswith("  left by folder: ")]
+    parts = [f"{f.folder} {f.hours:.1f} core-hours (2 runs)" for f in folders]
+    assert line == "  left by folder: " + ", ".join(parts)
+    assert "held" not in next(x for x in lines if x.startswith("  left: "))  # nothing held: not said
 
 
 def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):

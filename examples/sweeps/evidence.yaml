@@ -24,7 +24,8 @@
 # it. Cost: the dry run prints the core-hours left, in all and per folder, from the runs' measured speeds
 # (evaluations extra). On 2026-12-23, with items 1 and 2 done, on the 2-core AMD EPYC (85-110 samples/s per
 # core for the quick agent): 60.3 core-hours, item 3 (reorient/paper-samples) 20.7, item 4 (reorient/quick)
-# 9.0, item 5 (locomotion/medium) 19.6, item 7 (reorient/fast) 11.0.
+# 9.0, item 5 (locomotion/medium) 19.6, item 7 (reorient/fast) 11.0. On 2026-12-24, with item 6's entry
+# added: 86.3, 43.7 of them held (item 6 32.3 in locomotion/medium's 52.5, item 7 11.4).
 name: evidence
 out: ~/sar-results
 order: file                     # items in the order below; with --until, a free core takes the earliest
@@ -94,7 +95,16 @@ runs:
     seeds: [0]
     methods: [sar, e2e, curr]
     transfer: false
-  # 6. the four transfer terrains (hilly, stairs, rough, diagonal) at medium, added once item 5 says it walks
+  # 6. few-shot transfer at medium, seed 0, to the paper's four conditions: hilly, stairs, rough and the
+  # diagonal walk (sarLegWalkDiagonal-v0, sar.legs), 500k samples per terrain and method. It plans item 5's
+  # runs too, which item 5's entry above leaves unheld, so the hold stops only the transfer runs. Held until
+  # item 5 walks (a method above 1 m on flat ground); delete the hold line then, or, if medium does not
+  # walk, change the preset here to the budget that does (added 2026-12-24)
+  - experiment: locomotion
+    preset: medium
+    seeds: [0]
+    methods: [sar, e2e, curr]
+    hold: "item 6: the legs transfer runs wait for item 5 to walk at medium (above 1 m on flat ground, docs/results.md)"
   # 7. issue 19, item 4: does SAR help a faster learner? reorient at the fast preset (quick's samples, SAC at
   # half the paper's widths, picked by the time-to-result measurement: docs/performance.md), three
   # seeds, no few-shot transfer; RL+Curr right after play, as in item 3. Last: the campaign's items come

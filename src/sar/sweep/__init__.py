@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import yaml
 from tqdm.auto import tqdm
@@ -52,6 +52,26 @@ from sar.sweep.spec import (
 )
 
 __all__ = ["SpecError", "Sweep", "SweepSpec", "load_spec", "parse_grid", "parse_spec"]
+
+
+class FolderLeft(NamedTuple):
+    """The training an experiment folder still needs (:meth:`Sweep.left_by_folder`), its held runs apart."""
+
+    folder: str
+    runs: int
+    hours: float
+    held_runs: int
+    held_hours: float
+
+    def text(self) -> str:
+        """As the dry run says it: ``reorient/fast 11.4 core-hours (12 runs, held)``, or with some held
+        ``locomotion/medium 52.5 core-hours (16 runs, 12 of them held: 32.3 core-hours)``."""
+        runs = _plural(self.runs, "run", "runs")
+        if self.held_runs == self.runs:
+            runs += ", held"
+        elif self.held_runs:
+            runs += f", {self.held_runs} of them held: {self.held_hours:.1f} core-hours"
+        return f"{self.folder} {self.hours:.1f} core-hours ({runs})"
 
 
 ASSUMED_UPDATES_PER_S = 30.0
@@ -205,19 +225,19 @@ class Sweep:
             return None
         return max(0, phase.steps - phase.steps_done()) * _seconds_per_sample(phase, speeds)  # 0 when done
 
-    def left_by_folder(self, measured: Speeds | None = None) -> list[tuple[str, int, float]]:
-        """(folder, training runs left, core-hours left) per experiment folder (``recipe/preset``, the
-        first two parts of a label) with training left, in plan order: what each part of a campaign still
-        costs (evidence.yaml's items are folders of their own)."""
+    def left_by_folder(self, measured: Speeds | None = None) -> list[FolderLeft]:
+        """What each experiment folder (``recipe/preset``, the first two parts of a label) with training left
+        still costs, held runs apart, in plan order (evidence.yaml's items are folders of their own)."""
         speeds = (measured or self.speeds())[0]
-        left: dict[str, list[float]] = {}
+        left: dict[str, list[float]] = {}  # folder: [runs, seconds, held runs, held seconds]
         for phase in self.phases:
             if isinstance(phase, TrainPhase) and not phase.done():
-                folder = self.folder(phase)
                 seconds = self.seconds_left(phase, speeds) or 0.0
-                runs, total = left.get(folder, [0, 0.0])
-                left[folder] = [runs + 1, total + seconds]
-        return [(folder, int(runs), seconds / 3600) for folder, (runs, seconds) in left.items()]
+                row = left.setdefault(self.folder(phase), [0, 0.0, 0, 0.0])
+                row[0], row[1] = row[0] + 1, row[1] + seconds
+                if phase.key in self.held:
+                    row[2], row[3] = row[2] + 1, row[3] + seconds
+        return [FolderLeft(f, int(n), s / 3600, int(hn), hs / 3600) for f, (n, s, hn, hs) in left.items()]
 
     def estimate(self, measured: Speeds | None = None) -> tuple[float, int, str]:
         """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`, or at ``measured``, what it
@@ -310,14 +330,12 @@ class Sweep:
         ]
         measured = self.speeds()  # reads every run's tables: once
         hours, left, source = self.estimate(measured)
-        lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours ({source})")
-        if len(folders := self.left_by_folder(measured)) > 1:
-            held = self.held_folders()
-            parts = [
-                f"{f} {h:.1f} core-hours ({_plural(n, 'run', 'runs')}{', held' if f in held else ''})"
-                for f, n, h in folders
-            ]
-            lines.append("  left by folder: " + ", ".join(parts))
+        folders = self.left_by_folder(measured)
+        held_hours = sum(f.held_hours for f in folders)
+        of_them = f", {held_hours:.1f} of them held" if any(f.held_runs for f in folders) else ""
+        lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours{of_them} ({source})")
+        if len(folders) > 1:
+            lines.append("  left by folder: " + ", ".join(f.text() for f in folders))
         waiting = [self.held[p.key] for p in self.held_left()]
         for why in dict.fromkeys(waiting):  # one line per reason, in plan order
             count = _plural(waiting.count(why), "phase", "phases")
@@ -340,12 +358,6 @@ class Sweep:
             if note := cannot_start_line(phase):
                 lines.append(note)
         return lines
-
-    def held_folders(self) -> set[str]:
-        """Experiment folders (as :meth:`left_by_folder` names them) whose training left is all held."""
-        left = [p for p in self.phases if isinstance(p, TrainPhase) and not p.done()]
-        free = {self.folder(p) for p in left if p.key not in self.held}
-        return {self.folder(p) for p in left if p.key in self.held} - free
 
     def status(self, phase: Phase, outcome: Outcome | None) -> str:
         """A phase's status for the table and status.json: the invocation's, or held, done, pending."""
