@@ -377,6 +377,18 @@ def compare(
     return result
 
 
+def band_text(result: dict[str, Any]) -> str:
+    """What the plot's bands are, by the most seeds any candidate (the reference aside) has: a percentile
+    bootstrap over 2 or 3 seeds spans about their range, over one seed nothing."""
+    counts = [len(s["seeds"]) for name, s in result["candidates"].items() if name != "reference"]
+    seeds = max(counts, default=1)
+    if seeds == 1:
+        return "one seed each, so no band"
+    if seeds <= 3:
+        return f"bootstrap band over seeds ({seeds} seeds: about their range)"
+    return "bootstrap band over seeds"
+
+
 def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
     import matplotlib
 
@@ -412,11 +424,7 @@ def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
         ax.set_ylabel(f"{task['label']}, {task['episodes']} evaluation episodes")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
-    fig.suptitle(
-        f"Time to a result on {task['env']}: mean over seeds, bootstrap band over seeds (3 seeds: about "
-        "their range)",
-        fontsize=11,
-    )
+    fig.suptitle(f"Time to a result on {task['env']}: mean over seeds, {band_text(result)}", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     fig.savefig(path.with_suffix(".svg"))

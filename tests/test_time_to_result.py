@@ -205,3 +205,13 @@ def test_runs_of_an_older_config_of_a_candidate_are_named_and_not_resumed(tmp_pa
     )  # fmt: skip
     assert refused.returncode == 2 and "simba:0.25:0.25 seed 0 in" in refused.stderr
     assert "measure into a new --out" in refused.stderr
+
+
+def test_the_plot_title_says_what_its_bands_are_for_the_seeds_there_are():
+    def result(**seeds):
+        return {"candidates": {name: {"seeds": list(range(n))} for name, n in seeds.items()}}
+
+    assert ttr.band_text(result(sac=1, crossq=1, reference=1)) == "one seed each, so no band"
+    assert ttr.band_text(result(reference=1)) == "one seed each, so no band"  # the reference's own run
+    assert ttr.band_text(result(sac=3, crossq=1)) == "bootstrap band over seeds (3 seeds: about their range)"
+    assert ttr.band_text(result(sac=10)) == "bootstrap band over seeds"
