@@ -96,8 +96,9 @@ runs:
     methods: [sar, e2e, curr]
     transfer: false
   # 6. few-shot transfer at medium, seed 0, to the paper's four conditions: hilly, stairs, rough and the
-  # diagonal walk (sarLegWalkDiagonal-v0, sar.legs), 500k samples per terrain and method. It plans item 5's
-  # runs too, which item 5's entry above leaves unheld, so the hold stops only the transfer runs. Held until
+  # diagonal walk (sarLegWalkDiagonal-v0, sar.legs), 500k samples per terrain and method (RL-E2E: play's
+  # 1.5M + 500k, the paper's equal-total-samples rule). It plans item 5's runs too, which item 5's entry
+  # above leaves unheld, so the hold stops only the transfer runs. Held until
   # item 5 walks (a method above 1 m on flat ground); delete the hold line then, or, if medium does not
   # walk, change the preset here to the budget that does (added 2026-12-24)
   - experiment: locomotion
