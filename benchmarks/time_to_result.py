@@ -49,6 +49,13 @@ candidate:
   row, else its whole training), and each candidate's time to that level as a fraction of it. A reference
   from another run or machine is labelled so: ratios are only sound side by side (docs/performance.md).
 Plot: ``OUT/time_to_result.png`` (and .svg), both axes.
+
+With ``--mirror DIR`` (outside ``OUT``), each finished run's small files (:mod:`sar.mirror`'s list:
+config.yaml, metrics.csv, evals.csv, sessions.jsonl, never checkpoints), a reference run that lies under
+``OUT``, and the analysis (JSON and plot, remade from the runs finished so far) are copied to the same
+places under ``DIR`` at the start and whenever a run finishes: a measurement of several hours that
+spans sessions and machines can be committed run by run, and ``--report-only --out DIR`` remakes the
+analysis from the copy alone.
 """
 
 from __future__ import annotations
@@ -452,6 +459,34 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
     return {"machines": found, **result}
 
 
+def mirror_problem(out: Path, dest: Path) -> str | None:
+    """Why ``--mirror dest`` cannot hold a copy of ``out`` (None when it can)."""
+    src, there = out.expanduser().resolve(), dest.expanduser().resolve()
+    if there == src or src in there.parents or there in src.parents:
+        return f"--mirror {dest}: it and --out {out} contain one another; give a folder outside --out"
+    if there.exists() and not there.is_dir():
+        return f"--mirror {dest}: a file is there; give a folder"
+    return None
+
+
+def mirror(out: Path, dest: Path, finished: list[Path], reference: Path | None) -> None:
+    """Copy the finished runs' small files (:func:`sar.mirror.copy_small_files`), a reference run under
+    ``out`` and the analysis files to the same places under ``dest``."""
+    import shutil
+
+    from sar.mirror import copy_small_files
+
+    src = out.expanduser().resolve()
+    inside = [reference.expanduser().resolve()] if reference else []
+    for run in [*(r.expanduser().resolve() for r in finished), *inside]:
+        if run.is_dir() and src in run.parents:
+            copy_small_files(run, dest / run.relative_to(src), changed_only=True)
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("time_to_result.json", "time_to_result.png", "time_to_result.svg"):
+        if (src / name).is_file():
+            shutil.copyfile(src / name, dest / name)
+
+
 def main() -> None:
     from sar.errors import SarError
 
@@ -467,7 +502,12 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)), help="runs at once")
     parser.add_argument("--reference", type=Path, help="a reference run directory (its evals.csv)")
     parser.add_argument("--report-only", action="store_true", help="train nothing; summarise what exists")
+    parser.add_argument(
+        "--mirror", type=Path, help="copy finished runs' small files and the analysis here as runs finish"
+    )
     args = parser.parse_args()
+    if args.mirror and (problem := mirror_problem(args.out, args.mirror)):
+        parser.error(problem)
     task = TASKS[args.task]
     if args.eval_episodes:
         task = {**task, "episodes": args.eval_episodes}
@@ -496,6 +536,31 @@ def main() -> None:
     def finished(key: tuple[str, int]) -> bool:
         return (runs[key] / "done.json").is_file() or trained_s(runs[key]) >= budget
 
+    def report() -> dict[str, Any]:
+        """The analysis of the runs that finished their budget (a seed just started would cut every curve
+        to its first steps), written to ``--out`` (and copied to ``--mirror``)."""
+        done = {k: r for k, r in runs.items() if finished(k)}
+        result = {
+            "task": args.task, "env": task["env"], "metric": task["column"],
+            "eval_episodes": task["episodes"], "configs": {n: agent_for(n).to_dict() for n in names},
+            "runs_of_other_configs": other,
+            "not_finished": sorted(f"{n} seed {s}" for n, s in runs.keys() - done.keys()),
+            **analyse(done, task["column"], args.reference),
+        }  # fmt: skip
+        (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
+        plot(result, task, args.out / "time_to_result.png")
+        if args.mirror:
+            mirror(args.out, args.mirror, [r for k, r in runs.items() if finished(k)], args.reference)
+        return result
+
+    def keep() -> None:
+        """As runs finish, with ``--mirror``: their files and the analysis so far, in the copy."""
+        if args.mirror and not args.report_only:
+            try:
+                report()
+            except SarError:  # no run has evaluations yet: the finished runs' files are still copied
+                mirror(args.out, args.mirror, [r for k, r in runs.items() if finished(k)], args.reference)
+
     queue = [] if args.report_only else [k for k in configs if not finished(k)]
     procs: dict[tuple[str, int], tuple[subprocess.Popen, int]] = {}
     stop = {"now": False}
@@ -503,6 +568,7 @@ def main() -> None:
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     failed = []
     print(f"time_to_result: {len(queue)} runs to train, {args.jobs} at once", file=sys.stderr)
+    keep()
     while queue or procs:
         busy = {slot for _, slot in procs.values()}
         for slot in range(args.jobs):
@@ -513,34 +579,29 @@ def main() -> None:
                 busy.add(slot)
                 print(f"  start {key[0]} seed {key[1]} on core slot {slot}", file=sys.stderr)
         time.sleep(5)
+        ended = False
         for key, (proc, _) in list(procs.items()):
             if proc.poll() is not None:
                 if proc.returncode != 0:
                     failed.append(key)
                 del procs[key]
+                ended = True
             elif stop["now"] or trained_s(runs[key]) >= budget:
                 proc.send_signal(signal.SIGTERM)  # evaluates nothing more, checkpoints, exits
                 proc.wait()
                 del procs[key]
+                ended = True
+        if ended and (queue or procs) and not stop["now"]:
+            keep()  # before the next run starts on the freed core
         if stop["now"] and not procs:
             sys.exit("stopped; run the same command again to resume")
     if failed:
         sys.exit(f"{', '.join(f'{n} seed {s}' for n, s in failed)} failed; see the .log beside each run")
     try:
-        # only runs that finished their budget: a seed just started would cut every curve to its first steps
-        done = {k: r for k, r in runs.items() if finished(k)}
-        result = {
-            "task": args.task, "env": task["env"], "metric": task["column"],
-            "eval_episodes": task["episodes"], "configs": {n: agent_for(n).to_dict() for n in names},
-            "runs_of_other_configs": other,
-            "not_finished": sorted(f"{n} seed {s}" for n, s in runs.keys() - done.keys()),
-            **analyse(done, task["column"], args.reference),
-        }  # fmt: skip
+        result = report()
     except SarError as exc:
         print(f"time_to_result: {exc}", file=sys.stderr)
         sys.exit(2)
-    (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
-    plot(result, task, args.out / "time_to_result.png")
     print(json.dumps(result))
 
 

@@ -215,3 +215,52 @@ def test_the_plot_title_says_what_its_bands_are_for_the_seeds_there_are():
     assert ttr.band_text(result(reference=1)) == "one seed each, so no band"  # the reference's own run
     assert ttr.band_text(result(sac=3, crossq=1)) == "bootstrap band over seeds (3 seeds: about their range)"
     assert ttr.band_text(result(sac=10)) == "bootstrap band over seeds"
+
+
+def test_a_mirror_holds_the_finished_runs_small_files_and_an_analysis_it_can_remake(tmp_path):
+    """``--mirror``: a measurement that spans machines is committed run by run from a copy that holds no
+    checkpoint and no unfinished run, and from which ``--report-only`` remakes the same analysis."""
+    import json
+    import subprocess
+    import sys
+
+    out, copy = tmp_path / "out", tmp_path / "copy"
+
+    def write(run, values, done):
+        run.mkdir(parents=True)
+        rows = _evals(values, 100)
+        (run / "evals.csv").write_text(
+            "step,time/train_s,eval/success_any\n"
+            + "".join(f"{r['step']},{r['time/train_s']},{r[COL]}\n" for r in rows)
+        )
+        (run / "checkpoint").mkdir()
+        (run / "checkpoint" / "model.zip").write_bytes(b"weights")
+        if done:
+            (run / "done.json").write_text('{"num_timesteps": 150000}')
+
+    for seed in range(3):
+        write(out / "sac" / f"seed{seed}", [0.1, 0.2, 0.3, 0.4, 0.4, 0.4], done=True)
+    write(out / "sac_0.25_0.5" / "seed0", [0.1], done=False)  # still training
+    write(out / "reference" / "seed0", [0.1, 0.2, 0.3, 0.5, 0.5, 0.5], done=True)
+
+    def report(where, *extra):
+        return subprocess.run(
+            [sys.executable, str(_PATH), "--out", str(where), "--algos", "sac,sac:0.25:0.5", "--seeds",
+             "0,1,2", "--report-only", "--reference", str(where / "reference" / "seed0"), *extra],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+
+    first = report(out, "--mirror", str(copy))
+    assert first.returncode == 0, first.stderr[-2000:]
+    for seed in range(3):
+        assert sorted(p.name for p in (copy / "sac" / f"seed{seed}").iterdir()) == ["done.json", "evals.csv"]
+    assert (copy / "reference" / "seed0" / "evals.csv").is_file()
+    assert not (copy / "sac_0.25_0.5").exists()  # unfinished: not copied
+    assert all((copy / f"time_to_result.{ext}").stat().st_size > 0 for ext in ("json", "png", "svg"))
+    again = report(copy)
+    assert again.returncode == 0, again.stderr[-2000:]
+    before, after = (json.loads(r.stdout.splitlines()[-1]) for r in (first, again))
+    assert after["candidates"] == before["candidates"] and after["not_finished"] == before["not_finished"]
+    assert after["reference_level"]["level"] == before["reference_level"]["level"] == pytest.approx(0.5)
+    inside = report(out, "--mirror", str(out / "docs"))
+    assert inside.returncode == 2 and "contain one another" in inside.stderr
