@@ -51,11 +51,12 @@ candidate:
 Plot: ``OUT/time_to_result.png`` (and .svg), both axes.
 
 With ``--mirror DIR`` (outside ``OUT``), each finished run's small files (:mod:`sar.mirror`'s list:
-config.yaml, metrics.csv, evals.csv, sessions.jsonl, never checkpoints), a reference run that lies under
-``OUT``, and the analysis (JSON and plot, remade from the runs finished so far) are copied to the same
-places under ``DIR`` at the start and whenever a run finishes: a measurement of several hours that
-spans sessions and machines can be committed run by run, and ``--report-only --out DIR`` remakes the
-analysis from the copy alone.
+config.yaml, metrics.csv, evals.csv, done.json, sessions.jsonl, never checkpoints), a reference run that
+lies under ``OUT`` (one elsewhere is not copied), and the analysis (JSON and plot, remade from the runs
+finished so far) are copied to the same places under ``DIR`` at the start and whenever a run finishes: a
+measurement of several hours that spans sessions and machines can be committed run by run, and
+``--report-only --out DIR`` remakes the analysis from the copy alone. A copy that fails (a full disk) is
+said once and stops no run.
 """
 
 from __future__ import annotations
@@ -506,6 +507,9 @@ def main() -> None:
         "--mirror", type=Path, help="copy finished runs' small files and the analysis here as runs finish"
     )
     args = parser.parse_args()
+    args.out = args.out.expanduser()  # a quoted "~/..." means the home folder here too
+    args.mirror = args.mirror.expanduser() if args.mirror else None
+    args.reference = args.reference.expanduser() if args.reference else None
     if args.mirror and (problem := mirror_problem(args.out, args.mirror)):
         parser.error(problem)
     task = TASKS[args.task]
@@ -550,16 +554,28 @@ def main() -> None:
         (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
         plot(result, task, args.out / "time_to_result.png")
         if args.mirror:
-            mirror(args.out, args.mirror, [r for k, r in runs.items() if finished(k)], args.reference)
+            mirror(args.out, args.mirror, list(done.values()), args.reference)
         return result
 
+    warned: set[str] = set()
+
     def keep() -> None:
-        """As runs finish, with ``--mirror``: their files and the analysis so far, in the copy."""
-        if args.mirror and not args.report_only:
+        """As runs finish, with ``--mirror``: their files and the analysis so far, in the copy. A failure
+        (no evaluations yet, a full disk, a lost mount) is said once and stops no measurement."""
+        if not args.mirror or args.report_only:
+            return
+        try:
             try:
                 report()
             except SarError:  # no run has evaluations yet: the finished runs' files are still copied
                 mirror(args.out, args.mirror, [r for k, r in runs.items() if finished(k)], args.reference)
+        except Exception as exc:  # the runs go on; the next call copies what was missed
+            if type(exc).__name__ not in warned:
+                warned.add(type(exc).__name__)
+                print(
+                    f"time_to_result: --mirror {args.mirror}: {exc}; the runs stay in {args.out}",
+                    file=sys.stderr,
+                )
 
     queue = [] if args.report_only else [k for k in configs if not finished(k)]
     procs: dict[tuple[str, int], tuple[subprocess.Popen, int]] = {}
@@ -591,7 +607,7 @@ def main() -> None:
                 proc.wait()
                 del procs[key]
                 ended = True
-        if ended and (queue or procs) and not stop["now"]:
+        if ended and not stop["now"]:
             keep()  # before the next run starts on the freed core
         if stop["now"] and not procs:
             sys.exit("stopped; run the same command again to resume")

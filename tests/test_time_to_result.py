@@ -235,25 +235,30 @@ def test_a_mirror_holds_the_finished_runs_small_files_and_an_analysis_it_can_rem
         )
         (run / "checkpoint").mkdir()
         (run / "checkpoint" / "model.zip").write_bytes(b"weights")
+        (run / "checkpoint" / "evals.csv").write_text("a file of the kept names, in a checkpoint\n")
         if done:
             (run / "done.json").write_text('{"num_timesteps": 150000}')
 
     for seed in range(3):
-        write(out / "sac" / f"seed{seed}", [0.1, 0.2, 0.3, 0.4, 0.4, 0.4], done=True)
+        write(out / "sac" / f"seed{seed}", [0.1, 0.2, 0.3, 0.4, 0.4, 0.4], done=seed < 2)
+    # seed 2 finished by --hours: stopped with no done.json, its metrics say 0.75 h of training
+    (out / "sac" / "seed2" / "metrics.csv").write_text("step,time/train_s\n150000,2700.5\n")
     write(out / "sac_0.25_0.5" / "seed0", [0.1], done=False)  # still training
     write(out / "reference" / "seed0", [0.1, 0.2, 0.3, 0.5, 0.5, 0.5], done=True)
 
     def report(where, *extra):
         return subprocess.run(
             [sys.executable, str(_PATH), "--out", str(where), "--algos", "sac,sac:0.25:0.5", "--seeds",
-             "0,1,2", "--report-only", "--reference", str(where / "reference" / "seed0"), *extra],
+             "0,1,2", "--hours", "0.75", "--report-only", "--reference", str(where / "reference" / "seed0"),
+             *extra],
             capture_output=True, text=True, timeout=300,
         )  # fmt: skip
 
     first = report(out, "--mirror", str(copy))
     assert first.returncode == 0, first.stderr[-2000:]
-    for seed in range(3):
+    for seed in range(2):
         assert sorted(p.name for p in (copy / "sac" / f"seed{seed}").iterdir()) == ["done.json", "evals.csv"]
+    assert sorted(p.name for p in (copy / "sac" / "seed2").iterdir()) == ["evals.csv", "metrics.csv"]
     assert (copy / "reference" / "seed0" / "evals.csv").is_file()
     assert not (copy / "sac_0.25_0.5").exists()  # unfinished: not copied
     assert all((copy / f"time_to_result.{ext}").stat().st_size > 0 for ext in ("json", "png", "svg"))
@@ -264,3 +269,35 @@ def test_a_mirror_holds_the_finished_runs_small_files_and_an_analysis_it_can_rem
     assert after["reference_level"]["level"] == before["reference_level"]["level"] == pytest.approx(0.5)
     inside = report(out, "--mirror", str(out / "docs"))
     assert inside.returncode == 2 and "contain one another" in inside.stderr
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_a_measurement_mirrors_each_run_as_it_finishes_and_a_stop_loses_none(tmp_path):
+    """Real runs (sar train on myoHandReorient8-v0, a few hundred samples): once seed 0 has finished and seed
+    1 has started, the copy holds seed 0's files; a SIGINT then stops the measurement (no final report),
+    and seed 1, unfinished, is not in the copy. (Runs this short have no evaluation from 50k samples on, so
+    there is no analysis to copy: the test above copies one.)"""
+    import signal
+    import subprocess
+    import sys
+
+    out, copy = tmp_path / "out", tmp_path / "copy"
+    proc = subprocess.Popen(
+        [sys.executable, str(_PATH), "--out", str(out), "--algos", "sac", "--seeds", "0,1", "--samples",
+         "400", "--eval-every", "200", "--eval-episodes", "2", "--jobs", "1", "--mirror", str(copy)],
+        stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    seen = []
+    for line in proc.stderr:  # the event: the second run has started, so the first has been mirrored
+        seen.append(line)
+        if "start sac seed 1" in line:
+            proc.send_signal(signal.SIGINT)
+            break
+    rest = proc.communicate(timeout=600)[1]
+    assert proc.returncode != 0 and "stopped; run the same command again" in rest, "".join(seen) + rest
+    assert {"config.yaml", "done.json", "evals.csv", "metrics.csv"} <= {
+        p.name for p in (copy / "sac" / "seed0").iterdir()
+    }
+    assert not (copy / "sac" / "seed1").exists()
+    assert not any(p.name.startswith("checkpoint") for p in (copy / "sac" / "seed0").iterdir())
