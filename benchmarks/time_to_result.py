@@ -460,16 +460,6 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
     return {"machines": found, **result}
 
 
-def mirror_problem(out: Path, dest: Path) -> str | None:
-    """Why ``--mirror dest`` cannot hold a copy of ``out`` (None when it can)."""
-    src, there = out.expanduser().resolve(), dest.expanduser().resolve()
-    if there == src or src in there.parents or there in src.parents:
-        return f"--mirror {dest}: it and --out {out} contain one another; give a folder outside --out"
-    if there.exists() and not there.is_dir():
-        return f"--mirror {dest}: a file is there; give a folder"
-    return None
-
-
 def mirror(out: Path, dest: Path, finished: list[Path], reference: Path | None) -> None:
     """Copy the finished runs' small files (:func:`sar.mirror.copy_small_files`), a reference run under
     ``out`` and the analysis files to the same places under ``dest``."""
@@ -477,9 +467,8 @@ def mirror(out: Path, dest: Path, finished: list[Path], reference: Path | None) 
 
     from sar.mirror import copy_small_files
 
-    src = out.expanduser().resolve()
-    inside = [reference.expanduser().resolve()] if reference else []
-    for run in [*(r.expanduser().resolve() for r in finished), *inside]:
+    src = out.resolve()
+    for run in [r.resolve() for r in [*finished, *([reference] if reference else [])]]:
         if run.is_dir() and src in run.parents:
             copy_small_files(run, dest / run.relative_to(src), changed_only=True)
     dest.mkdir(parents=True, exist_ok=True)
@@ -510,8 +499,13 @@ def main() -> None:
     args.out = args.out.expanduser()  # a quoted "~/..." means the home folder here too
     args.mirror = args.mirror.expanduser() if args.mirror else None
     args.reference = args.reference.expanduser() if args.reference else None
-    if args.mirror and (problem := mirror_problem(args.out, args.mirror)):
-        parser.error(problem)
+    if args.mirror:
+        from sar.mirror import Mirror
+
+        try:  # sar sweep's --mirror check: neither folder inside the other, not a file
+            Mirror.parse([str(args.mirror.resolve())], args.out)
+        except SarError as exc:
+            parser.error(str(exc))
     task = TASKS[args.task]
     if args.eval_episodes:
         task = {**task, "episodes": args.eval_episodes}
@@ -540,10 +534,13 @@ def main() -> None:
     def finished(key: tuple[str, int]) -> bool:
         return (runs[key] / "done.json").is_file() or trained_s(runs[key]) >= budget
 
+    def finished_runs() -> dict[tuple[str, int], Path]:
+        return {k: r for k, r in runs.items() if finished(k)}
+
     def report() -> dict[str, Any]:
         """The analysis of the runs that finished their budget (a seed just started would cut every curve
         to its first steps), written to ``--out`` (and copied to ``--mirror``)."""
-        done = {k: r for k, r in runs.items() if finished(k)}
+        done = finished_runs()
         result = {
             "task": args.task, "env": task["env"], "metric": task["column"],
             "eval_episodes": task["episodes"], "configs": {n: agent_for(n).to_dict() for n in names},
@@ -568,7 +565,7 @@ def main() -> None:
             try:
                 report()
             except SarError:  # no run has evaluations yet: the finished runs' files are still copied
-                mirror(args.out, args.mirror, [r for k, r in runs.items() if finished(k)], args.reference)
+                mirror(args.out, args.mirror, list(finished_runs().values()), args.reference)
         except Exception as exc:  # the runs go on; the next call copies what was missed
             if type(exc).__name__ not in warned:
                 warned.add(type(exc).__name__)

@@ -22,6 +22,18 @@ def _evals(values, seconds_per_eval, every=25_000):
     ]
 
 
+def _run_folder(run, values, done):
+    """A run folder as a measurement leaves it: evals.csv every 25k samples, done.json if it finished."""
+    run.mkdir(parents=True)
+    rows = _evals(values, 100)
+    (run / "evals.csv").write_text(
+        "step,time/train_s,eval/success_any\n"
+        + "".join(f"{r['step']},{r['time/train_s']},{r[COL]}\n" for r in rows)
+    )
+    if done:
+        (run / "done.json").write_text('{"num_timesteps": 150000}')
+
+
 def test_times_to_the_sac_level_the_reference_level_and_per_sample_worse_steps():
     sac = [0.0, 0.1, 0.2, 0.3, 0.4, 0.4, 0.4]  # level 0.4, first held from 100k (index 4) at 400 s
     fast = [0.0, 0.2, 0.4, 0.45, 0.5, 0.5, 0.5]  # holds 0.4 from 50k at 2 x 50 s
@@ -156,15 +168,7 @@ def test_a_report_beside_a_running_measurement_uses_only_finished_runs(tmp_path)
     import sys
 
     def write(name, seed, values, done):
-        run = tmp_path / name / f"seed{seed}"
-        run.mkdir(parents=True)
-        rows = _evals(values, 100)
-        (run / "evals.csv").write_text(
-            "step,time/train_s,eval/success_any\n"
-            + "".join(f"{r['step']},{r['time/train_s']},{r[COL]}\n" for r in rows)
-        )
-        if done:
-            (run / "done.json").write_text('{"num_timesteps": 150000}')
+        _run_folder(tmp_path / name / f"seed{seed}", values, done)
 
     for seed in range(3):
         write("sac", seed, [0.1, 0.2, 0.3, 0.4, 0.4, 0.4], done=True)
@@ -227,17 +231,10 @@ def test_a_mirror_holds_the_finished_runs_small_files_and_an_analysis_it_can_rem
     out, copy = tmp_path / "out", tmp_path / "copy"
 
     def write(run, values, done):
-        run.mkdir(parents=True)
-        rows = _evals(values, 100)
-        (run / "evals.csv").write_text(
-            "step,time/train_s,eval/success_any\n"
-            + "".join(f"{r['step']},{r['time/train_s']},{r[COL]}\n" for r in rows)
-        )
+        _run_folder(run, values, done)
         (run / "checkpoint").mkdir()
         (run / "checkpoint" / "model.zip").write_bytes(b"weights")
         (run / "checkpoint" / "evals.csv").write_text("a file of the kept names, in a checkpoint\n")
-        if done:
-            (run / "done.json").write_text('{"num_timesteps": 150000}')
 
     for seed in range(3):
         write(out / "sac" / f"seed{seed}", [0.1, 0.2, 0.3, 0.4, 0.4, 0.4], done=seed < 2)
