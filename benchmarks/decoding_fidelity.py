@@ -15,11 +15,13 @@ import argparse
 import json
 import platform
 import warnings
+from pathlib import Path
 
 import numpy as np
 
 from sar import SynergyActionWrapper, SynergyBasis, record_activations
 from sar.envs import make_env
+from sar.provenance import measured_with
 from sar.synergies import SynergyFitWarning
 
 ENVS = {"myoHandReorient8-v0": 60, "myoLegWalk-v0": 4}  # random-play episodes to record
@@ -45,7 +47,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=8)
     parser.add_argument("--frames", type=int, default=20)
     args = parser.parse_args()
-    result: dict[str, object] = {"steps_held": args.steps, "machine": platform.platform()}
+    result: dict[str, object] = {
+        "steps_held": args.steps,
+        "machine": platform.platform(),
+        "provenance": measured_with(Path(__file__).parent),
+    }
     for env_id, episodes in ENVS.items():
         acts = record_activations(env_id, "random", episodes=episodes, seed=0, progress=False)
         with warnings.catch_warnings():

@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from sar.provenance import measured_with
+
 sys.path.insert(0, str(Path(__file__).parent))
 
 
@@ -69,6 +71,7 @@ def main() -> None:
             "success_any": serial.success_any,
             "machine": machine(),
             "command": "python " + " ".join(sys.argv),
+            "provenance": measured_with(Path(__file__).parent),
         },
         args.out,
     )

@@ -36,6 +36,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sar.provenance import measured_with
+
 ENV = "myoHandReorient8-v0"
 EVERY = 300
 SAFETY_S = 600.0
@@ -188,6 +190,7 @@ def main() -> None:
     soak_buffer = buffer_size(soak / "final") if done else None
     clean_buffer = buffer_size(clean / "final") if (clean / "done.json").is_file() else None
     result = {
+        "provenance": measured_with(Path(__file__).parent),
         "env": ENV, "kills": len(kills), "damaged": len(done_damage), "checkpoint_every": EVERY,
         "steps": steps, "ended": done and final.returncode == 0, "final_step": final_step,
         "samples_repeated": sum(repeated), "most_repeated_per_fault": max(repeated, default=0),

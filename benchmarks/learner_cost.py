@@ -35,6 +35,8 @@ from importlib.metadata import version
 from pathlib import Path
 from typing import Any
 
+from sar.provenance import measured_with
+
 ENV = "myoHandReorient8-v0"
 
 
@@ -172,6 +174,7 @@ def main() -> None:
                     "torch": version("torch"), "stable_baselines3": version("stable-baselines3"),
                     "sb3_contrib": version("sb3-contrib"), "torch_threads": torch.get_num_threads()},
         "rounds": args.rounds, "updates_per_round": args.updates, "candidates": {},
+        "provenance": measured_with(Path(__file__).parent),
     }  # fmt: skip
     for n, agent in agents.items():
         cfg = agent.config

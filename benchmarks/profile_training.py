@@ -24,6 +24,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 import throughput  # benchmarks/ is not a package
 
+from sar.provenance import measured_with
+
 # (label, file suffix, function name): cumulative time of these functions, outermost first
 PARTS = [
     ("gradient updates (SAC.train)", "stable_baselines3/sac/sac.py", "train"),
@@ -89,6 +91,7 @@ def main() -> None:
             {"function": f"{Path(f).name}:{n}", "s": round(v[2], 2), "calls": v[1]} for (f, _, n), v in top
         ],
         "machine": throughput.machine(),
+        "provenance": measured_with(Path(__file__).parent),
     }
     print(json.dumps(result))
 

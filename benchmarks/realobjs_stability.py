@@ -17,6 +17,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from throughput import emit, machine  # the benchmarks' machine description and JSON output
 
+from sar.provenance import measured_with
+
 
 def measure(env_id: str, episodes: int) -> dict[str, float | int]:
     import mujoco
@@ -64,6 +66,7 @@ def main() -> None:
     ids = ["myoHandReorient100-v0", SET_ENV_ID, *(o.env_id for o in REAL_OBJECTS)]
     result = {
         "machine": machine(),
+        "provenance": measured_with(Path(__file__).parent),
         "command": "python benchmarks/realobjs_stability.py " + " ".join(sys.argv[1:]),
         "action": "uniform random in the action space, seeded per episode",
         "envs": {env_id: measure(env_id, args.episodes) for env_id in ids},

@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from sar.provenance import measured_with
+
 
 def _files(root: Path) -> dict[str, bytes]:
     """Every file's bytes; index.html without the minute it was made."""
@@ -56,6 +58,7 @@ def main() -> None:
             shutil.rmtree(out)
     result = {
         "results": str(args.results),
+        "provenance": measured_with(Path(__file__).parent),
         "seconds": seconds,
         "speedup": round(seconds["rliable"] / seconds["sar"], 2),
         "files": len(files["sar"]),

@@ -22,6 +22,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from throughput import emit, machine  # the benchmarks' machine description and JSON output
 
+from sar.provenance import measured_with
+
 ENVS = (
     "myoHandReorient100-v0",
     "HandManipulateEggRotate-v1",
@@ -92,6 +94,7 @@ def main() -> None:
         "benchmark": "robot_throughput",
         "command": " ".join(["python", *sys.argv]),
         "machine": machine(),
+        "provenance": measured_with(Path(__file__).parent),
         "settings": "SB3 SAC, quick agent (4 envs x 0.25 updates/sample, precision auto), 1 core, 1 thread "
         "per env, one env per core at once",
         "results": results,

@@ -111,9 +111,12 @@ def main() -> None:
                 seconds, heavy = once(module, tree)
                 times[tree, module].append(seconds)
                 loaded[tree, module] = heavy
+    from sar.provenance import commit, measured_with
+
     result = {
         "benchmark": "startup",
         "machine": platform.processor() or platform.machine(),
+        "provenance": {**measured_with(Path(__file__).parent), "trees": {t: commit(t) for t in trees if t}},
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
         "repeats": args.repeats,

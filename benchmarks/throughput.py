@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from sar.provenance import measured_with
+
 ENV = "myoHandReorient100-v0"
 PLAY_ENV = "myoHandReorient8-v0"
 PHI = 0.66
@@ -418,6 +420,7 @@ def main() -> None:
         },
         "updates_measured": args.updates,
         "machine": machine(),
+        "provenance": measured_with(Path(__file__).parent),
         "wall_s": time.perf_counter() - started,
     }
     line = json.dumps(result)

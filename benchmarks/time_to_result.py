@@ -44,6 +44,8 @@ candidate:
   record one and some none);
 - ``machines``: each run's CPU model from its ``sessions.jsonl`` (:mod:`sar.provenance`), "not recorded"
   for runs made before runs recorded it (wall-clock ratios hold only between runs of one machine);
+- ``analysed_with``: when this analysis was written, its command, commit and machine
+  (:func:`sar.provenance.measured_with`); the runs' own stacks are in their ``sessions.jsonl``;
 - with ``--reference`` (a reference run directory, e.g. the committed one) or the ``reference``
   candidate: the reference level (mean of its last 3 evaluations), its wall-clock to that level (two in a
   row, else its whole training), and each candidate's time to that level as a fraction of it. A reference
@@ -540,6 +542,8 @@ def main() -> None:
     def report() -> dict[str, Any]:
         """The analysis of the runs that finished their budget (a seed just started would cut every curve
         to its first steps), written to ``--out`` (and copied to ``--mirror``)."""
+        from sar.provenance import measured_with
+
         done = finished_runs()
         result = {
             "task": args.task, "env": task["env"], "metric": task["column"],
@@ -547,6 +551,7 @@ def main() -> None:
             "runs_of_other_configs": other,
             "not_finished": sorted(f"{n} seed {s}" for n, s in runs.keys() - done.keys()),
             **analyse(done, task["column"], args.reference),
+            "analysed_with": measured_with(Path(__file__).parent),  # the runs': their sessions.jsonl
         }  # fmt: skip
         (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))
         plot(result, task, args.out / "time_to_result.png")

@@ -46,6 +46,15 @@ def test_basis_phase_derives_from_the_recorded_play(tmp_path, variant):
     basis = SynergyBasis.load(tmp_path / variant / "synergies.npz")
     info = json.loads((tmp_path / variant / "basis.json").read_text())
     assert basis.n_synergies == 3 and info["variant"] == variant
+    if variant == "random":  # its own 3 directions: the fit's VAF is its own
+        assert info["vaf"] == pytest.approx(basis.reconstruction_vaf(frames), abs=1e-6)
+        assert "vaf_of_fit" not in info
+    else:  # 3 of a fit of 6 span less than the 6: basis.json says both, each for what it is
+        assert info["vaf"] == pytest.approx(basis.reconstruction_vaf(frames))
+        assert (
+            info["vaf_of_fit"] == pytest.approx(basis.explained_vaf)
+            and info["vaf"] < info["vaf_of_fit"] - 0.05
+        )
     if variant != "random":
         full = SynergyBasis.fit(frames, 6, seed=0)
         expected = list(range(3)) if variant == "first" else list(range(3, 6))

@@ -62,6 +62,27 @@ def test_fit_picks_n_from_vaf_prints_table_and_saves(synthetic_acts, tmp_path):
     assert f"{basis.vaf[5]:.4f}" in result.stdout
     shown = sar("inspect", str(out))
     assert shown.returncode == 0 and "n_synergies: 6" in shown.stdout and "decoding: inverse" in shown.stdout
+    assert "a subset" not in shown.stdout
+    basis.subset(range(3)).save(tmp_path / "first3.npz")  # its header's vaf is the fit's: inspect says so
+    shown = sar("inspect", str(tmp_path / "first3.npz"))
+    assert (
+        shown.returncode == 0
+        and "a subset of a fit of 6: its vaf and the table below are the fit's" in shown.stdout
+    )
+    frames = ActivationSet.load(synthetic_acts).frames  # its own VAF on the fit's recording
+    shown = sar("inspect", str(tmp_path / "first3.npz"), "--activations", str(synthetic_acts))
+    own = basis.subset(range(3)).reconstruction_vaf(frames)
+    assert shown.returncode == 0 and f"VAF of these 3 synergies on {synthetic_acts}" in shown.stdout
+    assert f"{own:.4f}" in shown.stdout and own < basis.explained_vaf - 0.1
+    (tmp_path / "syn").mkdir()  # a recipe's synergies folder: its activations.npz
+    (tmp_path / "syn" / "activations.npz").write_bytes(synthetic_acts.read_bytes())
+    shown = sar("inspect", str(tmp_path / "first3.npz"), "--activations", str(tmp_path / "syn"))
+    assert shown.returncode == 0 and f"{own:.4f}" in shown.stdout
+    assert_user_error(sar("inspect", str(out), "--activations", str(tmp_path)), "no activations.npz in")
+    narrow = ActivationSet(frames[:, :10], np.zeros(40), np.full(40, 100), "synthetic-v0", Probe.MUSCLE)
+    wrong = sar("inspect", str(out), "--activations", str(narrow.save(tmp_path / "narrow.npz")))
+    assert_user_error(wrong, "has 10 muscles and the basis 39")
+    assert "synergy basis" not in wrong.stdout  # refused before anything is printed
 
 
 @pytest.mark.core

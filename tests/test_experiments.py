@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sar.experiments import RECIPES, get_recipe, parse_methods, plan, total_samples
@@ -391,6 +392,35 @@ def test_the_presets_table_in_the_docs_matches_the_code():
                 f"{b.curve_episodes} every {b.curve_every:,}" if b.curve_every else "-",
             ]
             assert "| " + " | ".join(cells) + " |" in text, cells
+
+
+def test_a_subset_phase_records_its_own_vaf_and_the_fits(tmp_path):
+    from conftest import mixed_sources
+    from sar.activations import ActivationSet, Probe
+    from sar.experiments.phases import SubsetPhase
+    from sar.synergies import SynergyBasis
+
+    fit = tmp_path / "synergies"
+    fit.mkdir()
+    frames = mixed_sources(k=6, frames=3000)[0].astype(np.float32)
+    full = SynergyBasis.fit(frames, 6, seed=0)
+    full.save(fit / "synergies.npz")
+    SubsetPhase(fit, tmp_path / "no-frames", 3).run()  # a fit whose frames are gone: only the fit's VAF
+    assert json.loads((tmp_path / "no-frames" / "basis.json").read_text())["vaf_of_fit"] == full.explained_vaf
+    assert not {"vaf", "vaf_how"} & json.loads((tmp_path / "no-frames" / "basis.json").read_text()).keys()
+    ActivationSet(frames, np.zeros(30), np.full(30, 100), "synthetic", Probe.MUSCLE).save(
+        fit / "activations.npz"
+    )
+    SubsetPhase(fit, tmp_path / "first3", 3).run()
+    info = json.loads((tmp_path / "first3" / "basis.json").read_text())
+    first3 = SynergyBasis.load(tmp_path / "first3" / "synergies.npz")
+    assert info["n_synergies"] == 3 and info["vaf_of_fit"] == pytest.approx(full.explained_vaf)
+    # three of six mixed sources: their own VAF, well under the six's (~1), is what basis.json calls vaf
+    assert (
+        info["vaf"] == pytest.approx(first3.reconstruction_vaf(frames))
+        and info["vaf"] < 0.9 * full.explained_vaf
+    )
+    assert "fit's frames" in info["vaf_how"]
 
 
 def test_a_subset_basis_counts_the_wall_clock_of_the_fit_it_came_from(tmp_path):

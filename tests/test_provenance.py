@@ -3,6 +3,8 @@ tests that train record and check real ones (tests/test_sound_runs.py)."""
 
 from __future__ import annotations
 
+import os
+import shutil
 from importlib.metadata import version
 
 import pytest
@@ -81,3 +83,35 @@ def test_the_campaigns_pinned_stack_fits_the_declared_bounds():
         assert name in bounds, f"{name} is pinned but not a dependency"
         outside = [str(spec) for spec in bounds[name] if not spec.contains(version)]
         assert not outside, f"{name}=={version} outside {outside}"
+
+
+def _git(repo, *args):
+    import subprocess
+
+    subprocess.run(["git", *args], cwd=repo, check=True, capture_output=True)
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
+def test_a_benchmarks_record_names_its_commit_and_says_when_the_checkout_differs(tmp_path, monkeypatch):
+    from sar.provenance import commit, measured_with
+
+    monkeypatch.setenv("GIT_CONFIG_GLOBAL", os.devnull)  # no signing or hooks of the user's
+    assert commit(tmp_path) is None  # not a checkout: nothing to name
+    _git(tmp_path, "init", "-q")
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "bench.py").write_text("x = 1\n")
+    (tmp_path / "docs" / "result.json").write_text("{}\n")
+    _git(tmp_path, "add", "bench.py", "docs/result.json")
+    _git(tmp_path, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "one")
+    head = commit(tmp_path)
+    assert head and "+" not in head
+    (tmp_path / "untracked.txt").write_text("results\n")  # untracked files (results, say) are not changes
+    (tmp_path / "docs" / "result.json").write_text('{"new": 1}\n')  # nor a benchmark's JSON under docs/
+    assert commit(tmp_path) == head == commit(tmp_path / "docs")
+    (tmp_path / "bench.py").write_text("x = 2\n")
+    assert commit(tmp_path) == head + "+changes" and commit(tmp_path, mark_changes=False) == head
+    record = measured_with(tmp_path)
+    assert record["commit"] == head + "+changes" and record["command"].startswith("python ")
+    assert record["machine"] == machine() and record["software"] == software() and record["at"][:2] == "20"
+    monkeypatch.setenv("PATH", str(tmp_path / "no-git-here"))  # git not installed: nothing to name
+    assert commit(tmp_path) is None

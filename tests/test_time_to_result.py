@@ -186,6 +186,7 @@ def test_a_report_beside_a_running_measurement_uses_only_finished_runs(tmp_path)
     assert result["candidates"]["sac:0.25:0.5"]["curve"]["samples"][-1] == 125_000
     assert result["pick"]["candidate"] is None and "fewer than 3 seeds" in result["pick"]["why"]
     assert result["machines"]["sac"] == {"0": "not recorded", "1": "not recorded", "2": "not recorded"}
+    assert "--report-only" in result["analysed_with"]["command"] and result["analysed_with"]["machine"]["cpu"]
 
 
 def test_runs_of_an_older_config_of_a_candidate_are_named_and_not_resumed(tmp_path):

@@ -196,14 +196,18 @@ def inspect(
     path: Annotated[Path, typer.Argument(help="a synergies or activations .npz")],
     rows: Annotated[int, typer.Option(help="rows of the VAF table")] = 25,
     vaf: Annotated[float, typer.Option(min=0, max=1, help="VAF threshold to mark in the table")] = 0.8,
+    activations: Annotated[
+        Path | None,
+        typer.Option(help="an activations .npz (or a folder with one): the VAF of these synergies on it"),
+    ] = None,
 ) -> None:
-    """Print a file's header and, for a basis, its VAF curve."""
+    """Print a file's header and, for a basis, its VAF curve (and with --activations, its VAF on them)."""
     import json
     import zipfile
 
     from sar._npz import HEADER_KEY, ArtefactError
-    from sar.activations import ActivationSet
-    from sar.synergies import SynergyBasis
+    from sar.activations import ActivationSet, Probe
+    from sar.synergies import Space, SynergyBasis, check_activations
 
     try:  # only the user's file is read here: whatever goes wrong is about it
         with np.load(path, allow_pickle=False) as data:
@@ -221,10 +225,42 @@ def inspect(
         _echo(f"  episodes kept: {len(acts.episode_lengths)}, mean return {acts.episode_returns.mean():.3f}")
         return
     basis = SynergyBasis.load(path)
+    frames = None
+    if activations is not None:  # read and checked before anything is printed
+        if activations.is_dir():  # a recipe's synergies folder
+            if not (activations / "activations.npz").is_file():
+                raise SarError(
+                    f"no activations.npz in {activations}: give the recording the basis was fitted on (a "
+                    "recipe's synergies/ folder holds it)"
+                )
+            activations = activations / "activations.npz"
+        acts = ActivationSet.load(activations)
+        frames = check_activations(acts.frames, name=str(activations))
+        if frames.shape[1] != basis.n_muscles:
+            raise SarError(
+                f"{activations} has {frames.shape[1]} muscles and the basis {basis.n_muscles}: give the "
+                "recording of the env the basis was fitted on"
+            )
+        if (acts.probe is Probe.ACTION) != (basis.space is Space.ACTION):
+            raise SarError(
+                f"{activations} records {acts.probe.value} and the basis is in {basis.space.value} space: "
+                "give a recording of the same kind"
+            )
     _echo(f"synergy basis: {basis.n_synergies} synergies x {basis.n_muscles} muscles")
     for key, value in sorted(basis.header().items()):
         _echo(f"  {key}: {value}")
+    if basis.is_subset:
+        _echo(
+            f"  a subset of a fit of {basis.n_components_fitted}: its vaf and the table below are the fit's; "
+            f"these {basis.n_synergies} span less (their own VAF: --activations with the fit's recording, "
+            "or basis.json beside a recipe's subset)"
+        )
     _vaf_table(basis.vaf, basis.n_components_fitted, vaf, rows)
+    if frames is not None:
+        _echo(
+            f"VAF of these {basis.n_synergies} synergies on {activations} ({frames.shape[0]} frames): "
+            f"{basis.reconstruction_vaf(frames):.4f} (decode(encode(x)))"
+        )
 
 
 @app.command()

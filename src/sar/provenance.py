@@ -18,7 +18,10 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shlex
 import socket
+import subprocess
+import sys
 import time
 from importlib import metadata
 from pathlib import Path
@@ -84,6 +87,49 @@ def machine() -> dict[str, Any]:
         "isa": [f for f in ISA_FLAGS if f in flags],
         "cores": cores,
         "os": platform.platform(),
+    }
+
+
+RESULTS_FOLDER = "docs/"
+"""Tracked files under it are results (benchmarks write their JSON there), not code: :func:`commit`
+does not count them as changes."""
+
+
+def commit(where: str | Path | None = None, mark_changes: bool = True) -> str | None:
+    """The short hash of the git checkout holding ``where`` (default: this package's folder), with
+    ``+changes`` when a tracked file outside :data:`RESULTS_FOLDER` differs from that commit
+    (``mark_changes``), ``+unknown`` when git could not say; None outside a checkout or without git."""
+    cwd = Path(where) if where is not None else Path(__file__).parent
+
+    def git(*args: str) -> str | None:
+        try:
+            out = subprocess.run(
+                ["git", "--no-optional-locks", *args], capture_output=True, text=True, timeout=10, cwd=cwd
+            )
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return out.stdout if out.returncode == 0 else None
+
+    head = (git("rev-parse", "--short", "HEAD") or "").strip()
+    if not head or not mark_changes:
+        return head or None
+    status = git("status", "--porcelain", "--untracked-files=no")  # paths relative to the checkout's root
+    if status is None:
+        return head + "+unknown"
+    paths = (line[3:] for line in status.splitlines())  # porcelain v1: "XY path"
+    return head + ("+changes" if any(p and not p.startswith(RESULTS_FOLDER) for p in paths) else "")
+
+
+def measured_with(where: str | Path | None = None) -> dict[str, Any]:
+    """What a benchmark's JSON records beside its numbers (docs/ cites a number with its command and its
+    machine), taken when the JSON is written: when, the command line, the commit of the checkout at
+    ``where`` (:func:`commit`; a benchmark passes its own folder), :func:`software` and :func:`machine`."""
+    return {
+        "at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "command": shlex.join(["python", *sys.argv]),
+        "commit": commit(where),
+        "software": software(),
+        "machine": machine(),
     }
 
 

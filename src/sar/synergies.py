@@ -371,8 +371,15 @@ class SynergyBasis:
 
     @property
     def explained_vaf(self) -> float:
-        """VAF of the PCA subspace the basis spans, on its fitting data."""
+        """VAF of the fit's PCA subspace (its P components), on its fitting data. For a :meth:`subset` that
+        is the VAF of the fit it was taken from, not of its own N synergies, which span less: their VAF
+        needs the data (:meth:`reconstruction_vaf`)."""
         return float(self.vaf[self.n_components_fitted - 1])
+
+    @property
+    def is_subset(self) -> bool:
+        """True for a :meth:`subset` of a fit: fewer synergies than the fit's PCA components."""
+        return self.n_components_fitted > self.n_synergies
 
     @property
     def n_components_fitted(self) -> int:

@@ -88,7 +88,7 @@ class BasisPhase(DerivedBasisPhase):
             indices = range(n) if self.variant == "first" else range(larger - n, larger)
             basis = fitted.subset(indices)
             detail = {"kind": f"{self.variant} {n} of {larger} fitted synergies", "indices": list(indices)}
-        self.save(basis, {**detail, "variant": self.variant})
+        self.save(basis, {**detail, "variant": self.variant}, frames)
 
 
 def variant_label(value: float | str) -> str:

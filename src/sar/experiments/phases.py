@@ -324,6 +324,24 @@ class EvalPhase:
                 )
 
 
+VAF_OF_SUBSET = (
+    "1 - SSE / centred variance of decode(encode(x)) over the fit's frames, through these synergies"
+)
+
+
+def subset_vaf(basis: SynergyBasis, frames: Any = None) -> dict[str, Any]:
+    """The VAF fields of a derived basis' ``basis.json``: ``vaf``, its own; for a subset also
+    ``vaf_of_fit`` and how ``vaf`` was computed (:data:`VAF_OF_SUBSET`), or only ``vaf_of_fit`` when the
+    fit's frames are not at hand. A subset's synergies span less than the fit's PCA subspace, so the fit's
+    VAF overstates theirs (the first 8 of 20 were written with the 20's until 2026-12-24)."""
+    if not basis.is_subset:
+        return {"vaf": float(basis.explained_vaf)}
+    fit = {"vaf_of_fit": float(basis.explained_vaf)}
+    if frames is None:
+        return fit
+    return {"vaf": basis.reconstruction_vaf(frames), **fit, "vaf_how": VAF_OF_SUBSET}
+
+
 @dataclass(frozen=True)
 class DerivedBasisPhase:
     """A basis derived from a synergy phase's output without new rollouts, written to
@@ -353,10 +371,13 @@ class DerivedBasisPhase:
     def steps_done(self) -> int:
         return 0
 
-    def save(self, basis: SynergyBasis, info: dict[str, Any]) -> None:
+    def save(self, basis: SynergyBasis, info: dict[str, Any], frames: Any = None) -> None:
+        """Write the basis and ``basis.json``. Its ``vaf`` is the basis' own on the fitting ``frames``; a
+        subset's also records ``vaf_of_fit``, the fit it came from (:attr:`SynergyBasis.explained_vaf`),
+        which spans more, and without ``frames`` only that."""
         Path(self.out_dir).mkdir(parents=True, exist_ok=True)
         basis.save(Path(self.out_dir) / "synergies.npz")
-        info = {**info, "n_synergies": basis.n_synergies, "vaf": float(basis.explained_vaf)}
+        info = {**info, "n_synergies": basis.n_synergies, **subset_vaf(basis, frames)}
         write_json_atomically(Path(self.out_dir) / "basis.json", info, indent=1)
 
 
@@ -372,10 +393,14 @@ class SubsetPhase(DerivedBasisPhase):
         return f"keep the first {self.count} synergies of {self.synergy_dir}"
 
     def run(self) -> None:
+        from sar.activations import ActivationSet
         from sar.synergies import SynergyBasis
 
         basis = SynergyBasis.load(Path(self.synergy_dir) / "synergies.npz").subset(range(self.count))
-        self.save(basis, {"kind": f"first {self.count} synergies", "of": str(self.synergy_dir)})
+        recorded = Path(self.synergy_dir) / "activations.npz"  # the fit's frames, where the fit kept them
+        frames = ActivationSet.load(recorded).frames if recorded.is_file() else None
+        info = {"kind": f"first {self.count} synergies", "of": str(self.synergy_dir)}
+        self.save(basis, info, frames)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,6 @@ import html
 import json
 import re
 import shutil
-import subprocess
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ import jinja2
 
 from sar import __version__
 from sar.files import find_in_results
-from sar.provenance import describe, read_sessions
+from sar.provenance import commit, describe, read_sessions
 from sar.report.ablations import ablation_figures
 from sar.report.claims import (
     ABLATIONS,
@@ -41,17 +40,6 @@ NOT_YET = (
 
 TEMPLATE = "template.html"
 """The page (jinja2, autoescaped), beside this module."""
-
-
-def _commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
-            cwd=Path(__file__).parent,
-        )  # fmt: skip
-    except (OSError, subprocess.TimeoutExpired):
-        return None
-    return out.stdout.strip() or None
 
 
 def _command(e: Experiment) -> tuple[str, bool]:
@@ -170,7 +158,7 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     missing = untested([*claims, *earlier])
     text = page.render(
         results=str(results), made=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"), version=__version__,
-        commit=_commit(), command=html.unescape(command), experiments=sections,
+        commit=commit(mark_changes=False), command=html.unescape(command), experiments=sections,
         claims=page_rows(in_group(claims, "headline")), claims_rule=RULE,
         claims_earlier=page_rows(in_group(earlier, "headline")), claims_earlier_note=EARLIER,
         claims_untested=[c.text for c in missing if c.group == "headline"],
