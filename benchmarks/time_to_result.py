@@ -40,16 +40,19 @@ candidate:
   wholly below SAC's at the same step (SAC's nearest evaluation within half its median interval);
 - ``pick``: the rule of docs/performance.md applied: among candidates with ``worse_per_sample_than_sac``
   empty, the smallest ``fraction_of_sac_time``, and whether it meets the target (at most 1/3); no pick
-  when any candidate has fewer than 3 seeds, or when the runs record more than one CPU model (or some
+  when any candidate has fewer than 3 seeds, or when the runs record more than one kind of CPU (or some
   record one and some none);
-- ``machines``: each run's CPU model from its ``sessions.jsonl`` (:mod:`sar.provenance`), "not recorded"
+- ``machines``: each run's kind of CPU (model, features, family: :func:`sar.provenance.cpu_kind`) from its
+  ``sessions.jsonl`` (:mod:`sar.provenance`), "not recorded"
   for runs made before runs recorded it (wall-clock ratios hold only between runs of one machine);
 - ``analysed_with``: when this analysis was written, its command, commit and machine
   (:func:`sar.provenance.measured_with`); the runs' own stacks are in their ``sessions.jsonl``;
 - with ``--reference`` (a reference run directory, e.g. the committed one) or the ``reference``
   candidate: the reference level (mean of its last 3 evaluations), its wall-clock to that level (two in a
   row, else its whole training), and each candidate's time to that level as a fraction of it. A reference
-  from another run or machine is labelled so: ratios are only sound side by side (docs/performance.md).
+  from another run or machine is labelled so (``machine``, and ``side_by_side`` false with a ``note`` when
+  it and the candidates do not record one kind of CPU): ratios are only sound side by side
+  (docs/performance.md).
 Plot: ``OUT/time_to_result.png`` (and .svg), both axes.
 
 With ``--mirror DIR`` (outside ``OUT``), each finished run's small files (:mod:`sar.mirror`'s list:
@@ -285,13 +288,14 @@ def worse_per_sample(mine: dict[str, Any], sac: dict[str, Any], after: int = AFT
 
 
 def machines(runs: dict[tuple[str, int], Path]) -> dict[str, dict[str, str]]:
-    """Each run's CPU model(s), from its ``sessions.jsonl`` (:mod:`sar.provenance`; "not recorded" for a run
+    """Each run's kind(s) of CPU (:func:`sar.provenance.cpu_kind`: model, features, family), from its
+    ``sessions.jsonl`` (:mod:`sar.provenance`; "not recorded" for a run
     made before runs recorded it), per candidate and seed."""
-    from sar.provenance import read_sessions
+    from sar.provenance import cpu_kind, read_sessions
 
     found: dict[str, dict[str, str]] = {}
     for (name, seed), run in sorted(runs.items()):
-        cpus = sorted({s.get("machine", {}).get("cpu", "unknown CPU") for s in read_sessions(run)})
+        cpus = sorted({cpu_kind(s.get("machine", {})) for s in read_sessions(run)})
         found.setdefault(name, {})[str(seed)] = " / ".join(cpus) or NOT_RECORDED
     return found
 
@@ -300,7 +304,7 @@ NOT_RECORDED = "not recorded"
 
 
 def mixed_machines(found: dict[str, dict[str, str]]) -> list[str]:
-    """The distinct CPU models recorded by the runs of ``found`` (:func:`machines`), if more than one (the
+    """The distinct kinds of CPU recorded by the runs of ``found`` (:func:`machines`), if more than one (the
     wall-clock ratios would then compare machines, not learners), with "not recorded" among them when some
     runs record theirs and some do not (then nothing says the unrecorded ones ran on the same machine);
     [] when all record one CPU, or none records any (runs made before the record: the benchmark's docs
@@ -459,7 +463,26 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
     )
     found = machines(runs)
     result = compare(evals, column, ref, str(reference) if reference else None, found)
+    if reference and "reference_level" in result:
+        result["reference_level"].update(reference_machine(reference, found))
     return {"machines": found, **result}
+
+
+def reference_machine(reference: Path, found: dict[str, dict[str, str]]) -> dict[str, Any]:
+    """The ``--reference`` run's kind(s) of CPU and whether the candidates' runs (``found``) record the same
+    one (``side_by_side``): the second target, a fraction of the reference's wall-clock, is a ratio of two
+    machines' times otherwise."""
+    ref = machines({("reference", 0): reference})["reference"]["0"]
+    candidates = {n: seeds for n, seeds in found.items() if n != "reference"}
+    side = bool(candidates) and not mixed_machines({**candidates, "--reference": {"0": ref}})
+    both = NOT_RECORDED not in (ref, *[v for seeds in candidates.values() for v in seeds.values()])
+    out: dict[str, Any] = {"machine": ref, "side_by_side": side and both}
+    if not out["side_by_side"]:
+        out["note"] = (
+            "the reference's runs and the candidates' do not record one kind of CPU: each candidate's "
+            "fraction_of_reference_time compares two machines' wall-clock, not a side-by-side ratio"
+        )
+    return out
 
 
 def mirror(out: Path, dest: Path, finished: list[Path], reference: Path | None) -> None:

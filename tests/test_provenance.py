@@ -9,7 +9,15 @@ from importlib.metadata import version
 
 import pytest
 
-from sar.provenance import SESSIONS_FILE, describe, machine, read_sessions, record_session, software
+from sar.provenance import (
+    SESSIONS_FILE,
+    cpu_kind,
+    describe,
+    machine,
+    read_sessions,
+    record_session,
+    software,
+)
 
 pytestmark = pytest.mark.core
 
@@ -42,6 +50,22 @@ def test_describe_names_each_distinct_machine_and_stack_once(tmp_path):
     assert describe(sessions[:1]) == "1 session on Intel Xeon (avx512f); mujoco 4.0.1, torch 2.13.0+cpu"
     assert describe([]) == "no session records"
     assert describe([{"machine": {}}]) == "1 session on unknown CPU (no listed features); versions unknown"
+
+
+def test_two_cpus_of_one_model_name_are_two_kinds(tmp_path):
+    """Two VMs of this project both said "AMD EPYC": one with AVX2 only, one with AVX512-BF16 (bf16 by
+    `precision: auto`) at about twice its speed. Their runs' speeds and wall-clock must not be pooled."""
+    old = {"cpu": "AMD EPYC", "isa": ["avx2"]}  # recorded before cpu_id was
+    new = {"cpu": "AMD EPYC", "isa": ["avx512_bf16", "avx512f", "avx2"], "cpu_id": "AuthenticAMD family 26"}
+    assert len({cpu_kind(old), cpu_kind(new), cpu_kind({**new, "cpu_id": "AuthenticAMD family 25"})}) == 3
+    assert cpu_kind(old) == "AMD EPYC (avx2)"  # as describe() has always named it
+    assert cpu_kind({k: v for k, v in new.items() if k != "cpu_id"}) != cpu_kind(new)
+    assert cpu_kind({}) == "unknown CPU (no listed features)"
+    here = machine()
+    record_session(tmp_path, 0)
+    assert cpu_kind(read_sessions(tmp_path)[0]["machine"]) == cpu_kind(here)  # the kind a sweep compares
+    if os.path.exists("/proc/cpuinfo") and "cpu family" in open("/proc/cpuinfo").read():
+        assert "family" in here["cpu_id"] and here["cpu_id"] in cpu_kind(here)
 
 
 def test_a_cut_line_keeps_to_itself_and_a_resume_forgets_sessions_after_its_checkpoint(tmp_path):

@@ -252,22 +252,25 @@ def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
     """A campaign resumed on a new machine has runs of the old one (sessions.jsonl names each one's CPU)."""
     import json
 
-    from sar.provenance import SESSIONS_FILE, machine
+    from sar.provenance import SESSIONS_FILE, cpu_kind, machine
 
     entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
     sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0, 1], "runs": [entry]}, out=tmp_path))
     train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
     start = train[0].config.agent.learning_starts
     header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
-    for phase, speed, cpu in ((train[0], 60, "Intel Xeon of old"), (train[1], 120, machine()["cpu"])):
+    # the old machine's CPU has this one's model name but other features (two "AMD EPYC" VMs, AVX2 and
+    # AVX512-BF16, ran this campaign): its runs are not this CPU's
+    other = {**machine(), "isa": ["avx2"], "cpu_id": "another family"}
+    for phase, speed, record in ((train[0], 60, other), (train[1], 120, machine())):
         run = Path(phase.run_dir)
         run.mkdir(parents=True)
         rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
         (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
-        session = {"from_step": 0, "software": {}, "machine": {"cpu": cpu, "isa": []}}
+        session = {"from_step": 0, "software": {}, "machine": record}
         (run / SESSIONS_FILE).write_text(json.dumps(session) + "\n")
     hours, left, source = sweep.estimate()
-    assert f"measured by 1 of its runs on this CPU ({machine()['cpu']})" in source
+    assert f"measured by 1 of its runs on this CPU ({cpu_kind(machine())})" in source
     assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)  # this CPU's 120, not the mean with 60
 
 

@@ -153,6 +153,39 @@ def test_the_pick_follows_the_written_rule_and_needs_three_seeds():
     assert mixed["candidate"] is None and "different machines (AMD EPYC; Intel Xeon)" in mixed["why"]
 
 
+def test_runs_and_a_reference_of_one_cpu_model_name_but_other_features_are_other_machines(tmp_path):
+    """Two VMs of this project both said "AMD EPYC" (AVX2; AVX512-BF16 at about twice the speed): runs of
+    both are two machines to the pick, and a reference of the other one is no side-by-side ratio."""
+    import json
+
+    from sar.provenance import SESSIONS_FILE
+
+    def run(name, isa):
+        folder = tmp_path / name
+        folder.mkdir()
+        line = {"from_step": 0, "machine": {"cpu": "AMD EPYC", "isa": isa}, "software": {}}
+        (folder / SESSIONS_FILE).write_text(json.dumps(line) + "\n")
+        return folder
+
+    avx2, bf16 = ["avx2"], ["avx512_bf16", "avx512f", "avx2"]
+    found = ttr.machines({("sac", 0): run("a", avx2), ("sac", 1): run("b", bf16)})
+    assert ttr.mixed_machines(found) == ["AMD EPYC (avx2)", "AMD EPYC (avx512_bf16, avx512f, avx2)"]
+    same = ttr.machines({("sac", 0): run("c", bf16), ("fast", 0): run("d", bf16)})
+    assert ttr.mixed_machines(same) == []
+    assert ttr.reference_machine(run("ref", bf16), same) == {
+        "machine": "AMD EPYC (avx512_bf16, avx512f, avx2)", "side_by_side": True,
+    }  # fmt: skip
+    other = ttr.reference_machine(run("ref-old", avx2), same)
+    assert (
+        other["machine"] == "AMD EPYC (avx2)"
+        and not other["side_by_side"]
+        and "two machines" in other["note"]
+    )
+    unrecorded = tmp_path / "ref-unrecorded"
+    unrecorded.mkdir()
+    assert not ttr.reference_machine(unrecorded, same)["side_by_side"]  # nothing says it ran here
+
+
 def test_evaluation_tables_with_missing_or_nan_values_are_refused():
     rows = _evals([0.1, 0.2], 100)
     assert ttr.checked(rows, COL, "evals.csv") == rows

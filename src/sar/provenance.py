@@ -76,18 +76,54 @@ def cpu_info() -> tuple[str, set[str]]:
     return model or platform.machine(), flags
 
 
+def cpu_id() -> str | None:
+    """The CPU's vendor, family, model and stepping from /proc/cpuinfo (e.g. ``AuthenticAMD family 26 model
+    2 stepping 1``), None where it does not say. The model name alone does not tell machines apart: two VMs
+    of this project, an AVX2 one and an AVX512-BF16 one of about twice its speed, both say ``AMD EPYC``."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return None
+    fields: dict[str, str] = {}
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        if not key.strip() and fields:
+            break  # the first processor's block ends at its blank line
+        fields.setdefault(key.strip(), value.strip())
+    parts = [fields.get("vendor_id")] + [
+        f"{name} {fields[key]}"
+        for key, name in (("cpu family", "family"), ("model", "model"), ("stepping", "stepping"))
+        if key in fields
+    ]
+    return " ".join(p for p in parts if p) or None
+
+
 def machine() -> dict[str, Any]:
-    """The host, the CPU's model, which of :data:`ISA_FLAGS` it has, the cores this process may use, and
-    the OS."""
+    """The host, the CPU's model, its :func:`cpu_id`, which of :data:`ISA_FLAGS` it has, the cores this
+    process may use, and the OS."""
     model, flags = cpu_info()
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return {
+    record = {
         "host": socket.gethostname(),
         "cpu": model,
         "isa": [f for f in ISA_FLAGS if f in flags],
         "cores": cores,
         "os": platform.platform(),
     }
+    if ident := cpu_id():
+        record["cpu_id"] = ident
+    return record
+
+
+def cpu_kind(record: dict[str, Any]) -> str:
+    """The kind of CPU a :func:`machine` record names, as one label: model, features and (where recorded)
+    :func:`cpu_id`, e.g. ``AMD EPYC (avx512_bf16, avx512f, avx2; AuthenticAMD family 26 model 2 stepping
+    1)``. Runs' speeds and wall-clock ratios compare only between runs of one kind (the sweep's estimate,
+    ``benchmarks/time_to_result.py``); a record made before ``cpu_id`` was recorded is labelled without it,
+    so it never passes for a kind that has one."""
+    isa = ", ".join(record.get("isa", [])) or "no listed features"
+    ident = f"; {record['cpu_id']}" if record.get("cpu_id") else ""
+    return f"{record.get('cpu', 'unknown CPU')} ({isa}{ident})"
 
 
 RESULTS_FOLDER = "docs/"
@@ -168,11 +204,7 @@ def describe(sessions: list[dict[str, Any]]) -> str:
     AMD EPYC (avx2); mujoco 4.0.1, torch 2.13.0+cpu``."""
     if not sessions:
         return "no session records"
-    cpus = dict.fromkeys(
-        f"{s.get('machine', {}).get('cpu', 'unknown CPU')} "
-        f"({', '.join(s.get('machine', {}).get('isa', [])) or 'no listed features'})"
-        for s in sessions
-    )
+    cpus = dict.fromkeys(cpu_kind(s.get("machine", {})) for s in sessions)
 
     def stack(versions: dict[str, str]) -> str:
         named = [f"{k} {versions[k]}" for k in ("mujoco", "torch") if k in versions]
