@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -74,3 +75,44 @@ def test_a_path_with_an_equals_sign_is_a_folder_and_a_subfolder_maps_under_the_r
     whole, part = Mirror.parse(values, out).pairs
     assert whole == (out.resolve(), (tmp_path / "run=2" / "kept").resolve())
     assert part == ((out / "reorient" / "quick").resolve(), (tmp_path / "q").resolve())
+
+
+def test_a_new_results_folder_gets_the_finished_phases_back_and_a_used_one_is_left_alone(tmp_path):
+    """A new machine: the results folder is absent or empty while the copy holds finished phases. They
+    are put back, as seeding by hand did; a folder with anything in it is left as it is, so that a phase
+    deleted there to be trained again (its done.json, or a whole synergy folder) stays deleted."""
+    out, kept = tmp_path / "out", tmp_path / "kept"
+    _run(out / "exp" / "seed0" / "play", done=True)
+    _run(out / "exp" / "seed0" / "e2e", done=True)
+    (out / "exp" / "seed0" / "synergies").mkdir()
+    (out / "exp" / "seed0" / "synergies" / "fit.json").write_text("{}")
+    mirror = Mirror.parse([f"exp={kept}"], out)
+    mirror.update(lambda line: None)
+    assert Mirror.parse([f"exp={kept}"], out).restorable() == []  # nothing lost: nothing to put back
+
+    new = tmp_path / "new"
+    again = Mirror.parse([f"exp={kept}"], new)
+    (src, dest, files), *rest = again.restorable()
+    assert not rest and not new.exists() and dest == kept.resolve()
+    assert len(files) == 11 and Path("seed0/synergies/fit.json") in files
+    assert again.restore() == [(src, dest, 11)] and again.restorable() == []
+    assert sorted(p.relative_to(src) for p in src.rglob("*") if p.is_file()) == sorted(files)
+    assert not list(src.rglob("*.zip")) and not list(src.rglob("checkpoint"))  # small files only
+    (tmp_path / "empty" / "exp").mkdir(parents=True)  # made, with nothing in it yet: new too
+    assert [n for *_, n in Mirror.parse([f"exp={kept}"], tmp_path / "empty").restore()] == [11]
+
+    unfinished = tmp_path / "unfinished"  # a copy with no finished phase (only a table) restores nothing
+    unfinished.mkdir()
+    (unfinished / "summary.csv").write_text("method\n")
+    assert Mirror([(tmp_path / "none", unfinished)]).restore() == []
+
+    # the campaign's case: play's weights are gone, so its done.json and the synergy folder fitted from it
+    # are deleted to train both again; what is left (a run in training) keeps them from coming back
+    (out / "exp" / "seed0" / "play" / "done.json").unlink()
+    shutil.rmtree(out / "exp" / "seed0" / "synergies")
+    shutil.rmtree(out / "exp" / "seed0" / "e2e" / "eval")
+    (out / "exp" / "seed0" / "e2e" / "done.json").unlink()
+    used = Mirror.parse([f"exp={kept}"], out)
+    assert used.restorable() == [] and used.restore() == []
+    assert not (out / "exp" / "seed0" / "synergies").exists()
+    assert not (out / "exp" / "seed0" / "play" / "done.json").exists()

@@ -488,6 +488,20 @@ def test_a_mirror_keeps_every_finished_phase_and_a_folder_seeded_from_it_is_done
     shutil.copytree(kept, seeded)
     plan = _sar("sweep", str(out.parent / "smoke4.yaml"), "--out", str(seeded), "--dry-run")
     assert plan.returncode == 0 and "8 phases" in plan.stdout and "; 8 done" in plan.stdout, plan.stdout
+    # the same, by the sweep itself: a new results folder with --mirror gets the finished phases back
+    new, spec = tmp_path / "new", str(out.parent / "smoke4.yaml")
+    plan = _sar("sweep", spec, "--out", str(new), "--mirror", str(kept), "--dry-run")
+    assert plan.returncode == 0 and "; 8 done" not in plan.stdout and not new.exists(), plan.stdout
+    assert (
+        f"{new.resolve()} is new (no file in it); the sweep (without --dry-run) first puts back"
+        in plan.stdout
+    )
+    back = _sar("sweep", spec, "--out", str(new), "--mirror", str(kept))
+    assert back.returncode == 0 and "all 8 phases are already done; nothing to run" in back.stdout, (
+        back.stdout
+    )
+    assert f"put back {len(copies)} small files of finished phases from {kept.resolve()}" in back.stdout
+    assert {rel: (new / rel).read_bytes() for rel in copies} == copies
 
 
 @pytest.mark.myosuite

@@ -13,13 +13,12 @@
 #   --mirror reorient/fast=$REPO/docs/results/reorient-fast
 #   ... --jobs 2 --until 01:55 ...                         # or stops so by itself at the session's end,
 #                                                          # starting first what finishes by then
-# On a new machine (an empty ~/sar-results): install the campaign's stack, then seed the results folder
-# from the exports, which keeps every finished phase (docs/results.md); RL+Curr of a seed whose play
-# weights are gone is named by the dry run, with what to delete to train its play again:
+# On a new machine (an empty ~/sar-results): install the campaign's stack and start the same command with
+# its --mirror flags: each empty results folder first gets its mirror's finished phases back (since
+# 2026-12-24; by hand before: cp -r docs/results/<folder>/. ~/sar-results/<recipe>/<preset>/ for each pair).
+# RL+Curr of a seed whose play weights are gone is named by the dry run, with what to delete to train its
+# play again:
 #   pip install torch==2.13.0 -c examples/sweeps/evidence-constraints.txt -e '.[dev]'
-#   mkdir -p ~/sar-results/locomotion/quick ~/sar-results/reorient/quick
-#   cp -r docs/results/locomotion-quick/. ~/sar-results/locomotion/quick/
-#   cp -r docs/results/reorient-quick-campaign/. ~/sar-results/reorient/quick/
 # Presets are never changed mid-campaign (rerun what used an old one). All runs are SAC as the presets ship
 # it. Cost: the dry run prints the core-hours left, in all and per folder, from the runs' measured speeds
 # (evaluations extra). On 2026-12-23, with items 1 and 2 done, on the 2-core AMD EPYC (85-110 samples/s per

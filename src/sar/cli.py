@@ -667,6 +667,8 @@ def sweep(
     from sar.mirror import Mirror
 
     keep = Mirror.parse(mirror, spec_.out) if mirror else None
+    if keep is not None:
+        _restore_from_mirror(keep, dry_run)
     planned = Sweep.of(spec_)
     local = backend == "local"  # a forecast of what finishes by --until replays the local scheduler
     for line in planned.describe(jobs if local else None, stop_at if local else None):
@@ -685,6 +687,29 @@ def sweep(
     )
     if outcome is not None and (outcome.failed or outcome.blocked):
         raise SystemExit(1)
+
+
+def _restore_from_mirror(keep: Any, dry_run: bool) -> None:
+    """A new results folder (absent or empty) whose ``--mirror`` copy has finished phases (a new machine):
+    put the copy's small files back first (:meth:`sar.mirror.Mirror.restore`), so that the sweep skips
+    them; a dry run only says so."""
+    if dry_run:
+        for src, dest, files in keep.restorable():
+            _echo(
+                f"sweep: {src} is new (no file in it); the sweep (without --dry-run) first puts back the "
+                f"{len(files)} small files of the finished phases in {dest} (--mirror) and skips those "
+                "phases; this plan counts them as not done"
+            )
+        return
+    try:
+        restored = keep.restore()
+    except OSError as exc:
+        raise SarError(f"--mirror: could not put the finished phases back into the results ({exc})") from exc
+    for src, dest, count in restored:
+        _echo(
+            f"sweep: {src} was new (no file in it): put back {count} small files of finished phases "
+            f"from {dest}"
+        )
 
 
 @app.command()

@@ -5,7 +5,8 @@ What is kept is what a result is read from and a later phase needs, never weight
 metrics.csv, evals.csv, contributions.csv, done.json, sessions.jsonl and eval/*.json, a synergy phase's
 fit.json, synergies.npz and activations.npz (the ablations derive their bases from it), a derived basis's
 basis.json, and an experiment's summary.csv (or summary-<ablation>.csv) and experiment.json. A folder
-seeded from such a copy keeps every finished phase done (:func:`sar.rundir.exported`). No library does
+seeded from such a copy keeps every finished phase done (:func:`sar.rundir.exported`), and a sweep given
+the copy seeds a new results folder from it itself (:meth:`Mirror.restore`). No library does
 this selective, resumable copy (rsync would need the filter spelled out and is not on every node), so it
 is written here.
 """
@@ -63,15 +64,34 @@ def copy_small_files(
             continue
         if changed_only and _same(stat, target):
             continue
-        target.parent.mkdir(parents=True, exist_ok=True)
-        partial = target.with_name(f".{target.name}.{os.getpid()}.part")
-        shutil.copyfile(source, partial)
-        os.utime(
-            partial, ns=(stat.st_atime_ns, stat.st_mtime_ns)
-        )  # the listed file's time, not a newer one's
-        os.replace(partial, target)
+        _copy_whole(source, target, stat)
         copied.append(target)
     return copied
+
+
+def _copy_whole(source: Path, target: Path, stat: os.stat_result | None = None) -> None:
+    """Copy ``source`` to ``target`` under a temporary name, then rename it: no torn file if stopped."""
+    stat = stat or source.stat()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_name(f".{target.name}.{os.getpid()}.part")
+    shutil.copyfile(source, partial)
+    os.utime(partial, ns=(stat.st_atime_ns, stat.st_mtime_ns))  # the listed file's time, not a newer one's
+    os.replace(partial, target)
+
+
+FINISHED_MARKS = ("done.json", "fit.json", "basis.json")
+"""Files only a finished phase leaves: a training run's, a synergy fit's, a derived basis'."""
+
+
+def _has_files(root: Path) -> bool:
+    return root.is_dir() and any(files for _, _, files in walk_results(root))
+
+
+def _finished_phases(root: Path) -> bool:
+    """Whether ``root`` holds any finished phase (:data:`FINISHED_MARKS`)."""
+    if not root.is_dir():
+        return False
+    return any(set(files).intersection(FINISHED_MARKS) for _, _, files in walk_results(root))
 
 
 def _same(stat: os.stat_result, target: Path) -> bool:
@@ -118,6 +138,29 @@ class Mirror:
                 raise SarError(f"--mirror {value!r}: {dest} is a file; give a folder")
             pairs.append((src, dest))
         return cls(pairs)
+
+    def restorable(self) -> list[tuple[Path, Path, list[Path]]]:
+        """The pairs whose results folder is new (absent, or without a single file: a new machine, a new
+        results disk) while their copy holds a finished phase: (results folder, copy, the copy's small
+        files to put back). A folder with anything in it is the truth on its disk and is left alone, so a
+        phase deleted there to be trained again (play's done.json, a synergy folder) stays deleted."""
+        found = []
+        for src, dest in self.pairs:
+            if _has_files(src) or not _finished_phases(dest):
+                continue
+            found.append((src, dest, list(small_files(dest, finished=True))))
+        return found
+
+    def restore(self) -> list[tuple[Path, Path, int]]:
+        """Put back into each new results folder its copy's small files (:meth:`restorable`), as seeding it
+        by hand from the copy would, so that the sweep skips what finished on another disk instead of
+        training it again; returns (results folder, copy, files copied)."""
+        restored = []
+        for src, dest, files in self.restorable():
+            for rel in files:
+                _copy_whole(dest / rel, src / rel)
+            restored.append((src, dest, len(files)))
+        return restored
 
     def update(self, warn: Callable[[str], None]) -> int:
         """Copy the finished phases' new or changed small files; returns how many were copied."""
