@@ -308,11 +308,14 @@ def mixed_machines(found: dict[str, dict[str, str]]) -> list[str]:
     wall-clock ratios would then compare machines, not learners), with "not recorded" among them when some
     runs record theirs and some do not (then nothing says the unrecorded ones ran on the same machine);
     [] when all record one CPU, or none records any (runs made before the record: the benchmark's docs
-    name their machine)."""
+    name their machine). A run recorded before runs recorded the CPU's family counts as the kind of its
+    model and features (:func:`sar.provenance.distinct_kinds`)."""
+    from sar.provenance import distinct_kinds
+
     values = [v for seeds in found.values() for v in seeds.values()]
-    cpus = {cpu for v in values if v != NOT_RECORDED for cpu in v.split(" / ")}
+    cpus = distinct_kinds({cpu for v in values if v != NOT_RECORDED for cpu in v.split(" / ")})
     if cpus and NOT_RECORDED in values:
-        cpus.add(NOT_RECORDED)
+        cpus.append(NOT_RECORDED)
     return sorted(cpus) if len(cpus) > 1 else []
 
 
@@ -326,7 +329,7 @@ def pick(
     with ``worse_per_sample_than_sac`` empty; none with fewer than ``min_seeds`` seeds per candidate, and
     none when the runs record different machines (``found``, :func:`machines`)."""
     if found and (cpus := mixed_machines(found)):
-        return {"candidate": None, "why": f"runs made on different machines ({'; '.join(cpus)}); no verdict"}
+        return {"candidate": None, "why": f"runs made on different machines ({' | '.join(cpus)}); no verdict"}
     few = {
         n: len(s["seeds"]) for n, s in candidates.items() if n != "reference" and len(s["seeds"]) < min_seeds
     }
@@ -464,23 +467,27 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
     found = machines(runs)
     result = compare(evals, column, ref, str(reference) if reference else None, found)
     if reference and "reference_level" in result:
-        result["reference_level"].update(reference_machine(reference, found))
+        ref_kind = machines({("reference", 0): reference})["reference"]["0"]
+        result["reference_level"].update(reference_machine(ref_kind, found))
+    elif "reference_level" in result and "reference" in found:  # the reference candidate's own run
+        result["reference_level"].update(
+            reference_machine(found["reference"][min(found["reference"])], found)
+        )
     return {"machines": found, **result}
 
 
-def reference_machine(reference: Path, found: dict[str, dict[str, str]]) -> dict[str, Any]:
-    """The ``--reference`` run's kind(s) of CPU and whether the candidates' runs (``found``) record the same
-    one (``side_by_side``): the second target, a fraction of the reference's wall-clock, is a ratio of two
-    machines' times otherwise."""
-    ref = machines({("reference", 0): reference})["reference"]["0"]
-    candidates = {n: seeds for n, seeds in found.items() if n != "reference"}
-    side = bool(candidates) and not mixed_machines({**candidates, "--reference": {"0": ref}})
-    both = NOT_RECORDED not in (ref, *[v for seeds in candidates.values() for v in seeds.values()])
-    out: dict[str, Any] = {"machine": ref, "side_by_side": side and both}
-    if not out["side_by_side"]:
+def reference_machine(ref: str, found: dict[str, dict[str, str]]) -> dict[str, Any]:
+    """The reference run's kind(s) of CPU (``ref``, as :func:`machines` gives it) and whether every run of
+    ``found`` records the same one (``side_by_side``): the second target, a fraction of the reference's
+    wall-clock, is a ratio of two machines' times otherwise, or of unknown ones when some record none."""
+    values = [v for seeds in found.values() for v in seeds.values()]
+    side = not mixed_machines({**found, "--reference": {"0": ref}}) and NOT_RECORDED not in (ref, *values)
+    out: dict[str, Any] = {"machine": ref, "side_by_side": side}
+    if not side:
         out["note"] = (
-            "the reference's runs and the candidates' do not record one kind of CPU: each candidate's "
-            "fraction_of_reference_time compares two machines' wall-clock, not a side-by-side ratio"
+            "the reference's run and the candidates' do not all record one kind of CPU: each candidate's "
+            "fraction_of_reference_time compares two machines' wall-clock (or unknown ones), not a "
+            "side-by-side ratio"
         )
     return out
 

@@ -13,9 +13,11 @@ from sar.provenance import (
     SESSIONS_FILE,
     cpu_kind,
     describe,
+    distinct_kinds,
     machine,
     read_sessions,
     record_session,
+    same_kind,
     software,
 )
 
@@ -61,6 +63,15 @@ def test_two_cpus_of_one_model_name_are_two_kinds(tmp_path):
     assert cpu_kind(old) == "AMD EPYC (avx2)"  # as describe() has always named it
     assert cpu_kind({k: v for k, v in new.items() if k != "cpu_id"}) != cpu_kind(new)
     assert cpu_kind({}) == "unknown CPU (no listed features)"
+    assert same_kind(old, old) and not same_kind(old, new) and same_kind(new, {**new, "cpu_id": None})
+    assert not same_kind(new, {**new, "cpu_id": "AuthenticAMD family 25"})
+    unrecorded = {k: v for k, v in new.items() if k != "cpu_id"}
+    assert same_kind(unrecorded, new)  # a run recorded before cpu_id was: its model and features decide
+    labels = {cpu_kind(old), cpu_kind(new), cpu_kind(unrecorded)}
+    assert distinct_kinds(labels) == sorted([cpu_kind(old), cpu_kind(new)])  # the unrecorded one folds in
+    zen4 = {**new, "cpu_id": "AuthenticAMD family 25"}
+    assert len(distinct_kinds({cpu_kind(new), cpu_kind(zen4), cpu_kind(unrecorded)})) == 3  # could be either
+    assert distinct_kinds(["Intel Xeon", "Intel Xeon"]) == ["Intel Xeon"]
     here = machine()
     record_session(tmp_path, 0)
     assert cpu_kind(read_sessions(tmp_path)[0]["machine"]) == cpu_kind(here)  # the kind a sweep compares

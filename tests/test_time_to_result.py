@@ -147,43 +147,46 @@ def test_the_pick_follows_the_written_rule_and_needs_three_seeds():
     assert ttr.compare(runs, COL, found=none)["pick"]["candidate"] == "fast"
     found["fast"]["2"] = "not recorded"  # beside recorded runs: nothing says it ran on the same machine
     unknown = ttr.compare(runs, COL, found=found)["pick"]
-    assert unknown["candidate"] is None and "different machines (Intel Xeon; not recorded)" in unknown["why"]
+    assert unknown["candidate"] is None and "different machines (Intel Xeon | not recorded)" in unknown["why"]
     found["fast"]["2"] = "AMD EPYC"
     mixed = ttr.compare(runs, COL, found=found)["pick"]
-    assert mixed["candidate"] is None and "different machines (AMD EPYC; Intel Xeon)" in mixed["why"]
+    assert mixed["candidate"] is None and "different machines (AMD EPYC | Intel Xeon)" in mixed["why"]
 
 
 def test_runs_and_a_reference_of_one_cpu_model_name_but_other_features_are_other_machines(tmp_path):
     """Two VMs of this project both said "AMD EPYC" (AVX2; AVX512-BF16 at about twice the speed): runs of
-    both are two machines to the pick, and a reference of the other one is no side-by-side ratio."""
+    both are two machines to the pick, and a reference of the other one is no side-by-side ratio. A run
+    recorded before runs recorded the CPU's family is one of its model and features."""
     import json
 
     from sar.provenance import SESSIONS_FILE
 
-    def run(name, isa):
+    def run(name, isa, cpu_id=None):
         folder = tmp_path / name
         folder.mkdir()
-        line = {"from_step": 0, "machine": {"cpu": "AMD EPYC", "isa": isa}, "software": {}}
+        record = {"cpu": "AMD EPYC", "isa": isa, **({"cpu_id": cpu_id} if cpu_id else {})}
+        line = {"from_step": 0, "machine": record, "software": {}}
         (folder / SESSIONS_FILE).write_text(json.dumps(line) + "\n")
         return folder
 
-    avx2, bf16 = ["avx2"], ["avx512_bf16", "avx512f", "avx2"]
-    found = ttr.machines({("sac", 0): run("a", avx2), ("sac", 1): run("b", bf16)})
-    assert ttr.mixed_machines(found) == ["AMD EPYC (avx2)", "AMD EPYC (avx512_bf16, avx512f, avx2)"]
-    same = ttr.machines({("sac", 0): run("c", bf16), ("fast", 0): run("d", bf16)})
-    assert ttr.mixed_machines(same) == []
-    assert ttr.reference_machine(run("ref", bf16), same) == {
-        "machine": "AMD EPYC (avx512_bf16, avx512f, avx2)", "side_by_side": True,
-    }  # fmt: skip
-    other = ttr.reference_machine(run("ref-old", avx2), same)
-    assert (
-        other["machine"] == "AMD EPYC (avx2)"
-        and not other["side_by_side"]
-        and "two machines" in other["note"]
+    avx2, bf16, zen5 = ["avx2"], ["avx512_bf16", "avx512f", "avx2"], "AuthenticAMD family 26"
+    found = ttr.machines({("sac", 0): run("a", avx2), ("sac", 1): run("b", bf16, zen5)})
+    assert ttr.mixed_machines(found) == [
+        "AMD EPYC (avx2)", "AMD EPYC (avx512_bf16, avx512f, avx2; AuthenticAMD family 26)",
+    ]  # fmt: skip
+    same = ttr.machines({("sac", 0): run("c", bf16), ("fast", 0): run("d", bf16, zen5)})
+    assert ttr.mixed_machines(same) == []  # "c" was recorded before cpu_id was
+    zen4 = ttr.machines(
+        {("sac", 0): run("e", bf16, "AuthenticAMD family 25"), ("fast", 0): run("f", bf16, zen5)}
     )
-    unrecorded = tmp_path / "ref-unrecorded"
-    unrecorded.mkdir()
-    assert not ttr.reference_machine(unrecorded, same)["side_by_side"]  # nothing says it ran here
+    assert len(ttr.mixed_machines(zen4)) == 2
+    kind = same["fast"]["0"]
+    assert ttr.reference_machine(kind, same) == {"machine": kind, "side_by_side": True}
+    other = ttr.reference_machine("AMD EPYC (avx2)", same)
+    assert not other["side_by_side"] and "two machines" in other["note"]
+    assert not ttr.reference_machine(ttr.NOT_RECORDED, same)["side_by_side"]  # nothing says it ran here
+    alone = {"reference": {"0": kind}}  # the reference candidate measured alone: its own machine
+    assert ttr.reference_machine(kind, alone)["side_by_side"]
 
 
 def test_evaluation_tables_with_missing_or_nan_values_are_refused():

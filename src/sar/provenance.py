@@ -126,6 +126,33 @@ def cpu_kind(record: dict[str, Any]) -> str:
     return f"{record.get('cpu', 'unknown CPU')} ({isa}{ident})"
 
 
+def same_kind(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two :func:`machine` records name one kind of CPU: the same model and features, and the same
+    :func:`cpu_id` where both record one (a record made before it was recorded matches either)."""
+    if (a.get("cpu"), list(a.get("isa", []))) != (b.get("cpu"), list(b.get("isa", []))):
+        return False
+    return not (a.get("cpu_id") and b.get("cpu_id")) or a["cpu_id"] == b["cpu_id"]
+
+
+def distinct_kinds(labels: set[str] | list[str]) -> list[str]:
+    """The kinds of CPU among :func:`cpu_kind` labels, sorted, with a label that lacks a ``cpu_id``
+    folded into the one label of its model and features that has one (:func:`same_kind`); where that
+    model and features come with two ids, it stays apart (it could be either)."""
+    by_base: dict[str, set[str]] = {}
+    for label in labels:
+        head, sep, tail = label.rpartition(" (")
+        features, _, ident = tail.rstrip(")").partition("; ") if sep else ("", "", "")
+        by_base.setdefault(f"{head} ({features})" if sep else label, set()).add(label if ident else "")
+    kinds = []
+    for base, seen in by_base.items():
+        with_id = sorted(seen - {""})
+        if len(with_id) <= 1:
+            kinds.append(with_id[0] if with_id else base)
+        else:
+            kinds += [*with_id, *([base] if "" in seen else [])]
+    return sorted(kinds)
+
+
 RESULTS_FOLDER = "docs/"
 """Tracked files under it are results (benchmarks write their JSON there), not code: :func:`commit`
 does not count them as changes."""

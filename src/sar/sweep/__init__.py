@@ -37,7 +37,7 @@ from sar.experiments.scheduler import (
 )
 from sar.files import read_table
 from sar.mirror import Mirror
-from sar.provenance import cpu_kind, machine, read_sessions
+from sar.provenance import cpu_kind, machine, read_sessions, same_kind
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
     Resources,
@@ -185,10 +185,11 @@ class Sweep:
         sweep's own runs on a core of their own (:func:`_measured_sps`), as updates per second, so that a
         run's speed carries over to a preset with other updates per sample (``paper``'s one against
         ``quick``'s 0.25). Runs whose every session (``sessions.jsonl``, :mod:`sar.provenance`) ran on this
-        machine's kind of CPU (:func:`sar.provenance.cpu_kind`: model, features, family) are preferred when
+        machine's kind of CPU (:func:`sar.provenance.same_kind`: model, features, family) are preferred when
         there are any: a campaign resumed on a new machine has runs of the old one, whose speed can be half
         or twice this one's. Under the key ``""``: all of them."""
-        here = cpu_kind(machine())
+        this = machine()
+        here = cpu_kind(this)
         measured: dict[str, list[float]] = {}  # updates per second, by env
         measured_here: dict[str, list[float]] = {}
         for phase in self.phases:
@@ -198,7 +199,7 @@ class Sweep:
                     ups = sps * _updates_per_sample(phase)
                     measured.setdefault(phase.config.env_id, []).append(ups)
                     sessions = read_sessions(phase.run_dir)
-                    if sessions and all(cpu_kind(s.get("machine", {})) == here for s in sessions):
+                    if sessions and all(same_kind(s.get("machine", {}), this) for s in sessions):
                         measured_here.setdefault(phase.config.env_id, []).append(ups)
         elsewhere = sum(len(v) for v in measured.values())
         if measured_here:
