@@ -116,3 +116,35 @@ def test_a_new_results_folder_gets_the_finished_phases_back_and_a_used_one_is_le
     assert used.restorable() == [] and used.restore() == []
     assert not (out / "exp" / "seed0" / "synergies").exists()
     assert not (out / "exp" / "seed0" / "play" / "done.json").exists()
+    (src, dest, lacking), *rest = used.not_put_back()  # said by the sweep: they train again
+    assert not rest and lacking == [Path("seed0/e2e"), Path("seed0/play"), Path("seed0/synergies")]
+
+
+def test_a_restore_cut_short_is_finished_by_the_next_and_links_or_state_are_not_new(tmp_path):
+    out, kept = tmp_path / "out", tmp_path / "kept"
+    _run(out / "exp" / "seed0" / "play", done=True)
+    Mirror.parse([f"exp={kept}"], out).update(lambda line: None)
+    os.utime(kept / "seed0" / "play" / "metrics.csv", ns=(10**18, 10**18))
+
+    new = tmp_path / "new" / "exp"
+    (new / "seed0" / "play").mkdir(parents=True)  # stopped after two files: the marker is still there
+    (new / ".sar-restoring").touch()
+    (new / "seed0" / "play" / "config.yaml").write_text("restored before the stop\n")
+    mirror = Mirror.parse([f"exp={kept}"], tmp_path / "new")
+    (_, _, files), *_ = mirror.restorable()
+    assert files[-1].name == "done.json" and Path("seed0/play/config.yaml") not in files  # the mark last
+    assert [n for *_, n in mirror.restore()] == [4] and not (new / ".sar-restoring").exists()
+    assert (new / "seed0" / "play" / "config.yaml").read_text() == "restored before the stop\n"
+    assert (new / "seed0" / "play" / "metrics.csv").stat().st_mtime_ns == 10**18  # so update() copies none
+    assert mirror.update(lambda line: None) == 1  # only the config.yaml that differs
+    assert mirror.restorable() == [] and mirror.restore() == []
+
+    linked = tmp_path / "linked"  # a results folder whose content is a link to another disk: in use
+    linked.mkdir()
+    (linked / "exp").symlink_to(out / "exp")
+    assert Mirror.parse([str(kept)], linked).restorable() == []
+    state = tmp_path / "state"  # a start that trained nothing left its sweep state: still new
+    (state / "sweeps" / "evidence").mkdir(parents=True)
+    (state / "sweeps" / "evidence" / "spec.yaml").write_text("name: evidence\n")
+    assert [n for *_, n in Mirror.parse([str(kept)], state).restore()] == [5]
+    assert (state / "seed0" / "play" / "done.json").is_file()

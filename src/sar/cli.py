@@ -692,19 +692,25 @@ def sweep(
 def _restore_from_mirror(keep: Any, dry_run: bool) -> None:
     """A new results folder (absent or empty) whose ``--mirror`` copy has finished phases (a new machine):
     put the copy's small files back first (:meth:`sar.mirror.Mirror.restore`), so that the sweep skips
-    them; a dry run only says so."""
-    if dry_run:
-        for src, dest, files in keep.restorable():
-            _echo(
-                f"sweep: {src} is new (no file in it); the sweep (without --dry-run) first puts back the "
-                f"{len(files)} small files of the finished phases in {dest} (--mirror) and skips those "
-                "phases; this plan counts them as not done"
-            )
-        return
+    them; a dry run only says so. Finished phases of a copy that a folder in use lacks are named."""
     try:
+        for src, dest, phases in keep.not_put_back():
+            _echo(
+                f"sweep: {src} lacks {len(phases)} finished phase(s) of its mirror {dest} ({phases[0]}"
+                f"{', ...' if len(phases) > 1 else ''}); the folder is in use, so they are not put back and "
+                "train again (copy them from the mirror by hand to keep them)"
+            )
+        if dry_run:
+            for src, dest, files in keep.restorable():
+                _echo(
+                    f"sweep: {src} is new (no file in it); the sweep (without --dry-run) first puts back the "
+                    f"{len(files)} small files of the finished phases in {dest} (--mirror) and skips those "
+                    "phases; this plan counts them as not done"
+                )
+            return
         restored = keep.restore()
     except OSError as exc:
-        raise SarError(f"--mirror: could not put the finished phases back into the results ({exc})") from exc
+        raise SarError(f"--mirror: could not compare or put back the finished phases ({exc})") from exc
     for src, dest, count in restored:
         _echo(
             f"sweep: {src} was new (no file in it): put back {count} small files of finished phases "

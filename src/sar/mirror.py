@@ -83,8 +83,24 @@ FINISHED_MARKS = ("done.json", "fit.json", "basis.json")
 """Files only a finished phase leaves: a training run's, a synergy fit's, a derived basis'."""
 
 
-def _has_files(root: Path) -> bool:
-    return root.is_dir() and any(files for _, _, files in walk_results(root))
+RESTORING = ".sar-restoring"
+"""In a results folder being seeded from its copy (:meth:`Mirror.restore`) until the last file lands."""
+
+SWEEP_STATE = "sweeps"
+"""``OUT/sweeps/<name>/``: a sweep's own state (its lock, spec, status), not results."""
+
+
+def _is_new(root: Path) -> bool:
+    """Absent, empty, or holding only a sweep's state (:data:`SWEEP_STATE`, from a start that trained
+    nothing) or a restore cut short (:data:`RESTORING`). Anything else, a link included, is results."""
+    if not os.path.lexists(root):
+        return True
+    if root.is_symlink() or not root.is_dir():
+        return False
+    if (root / RESTORING).exists():
+        return True
+    with os.scandir(root) as entries:
+        return all(e.name == SWEEP_STATE and e.is_dir(follow_symlinks=False) for e in entries)
 
 
 def _finished_phases(root: Path) -> bool:
@@ -140,27 +156,56 @@ class Mirror:
         return cls(pairs)
 
     def restorable(self) -> list[tuple[Path, Path, list[Path]]]:
-        """The pairs whose results folder is new (absent, or without a single file: a new machine, a new
-        results disk) while their copy holds a finished phase: (results folder, copy, the copy's small
-        files to put back). A folder with anything in it is the truth on its disk and is left alone, so a
-        phase deleted there to be trained again (play's done.json, a synergy folder) stays deleted."""
+        """The pairs whose results folder is new (:func:`_is_new`: a new machine, a new results disk) while
+        their copy holds a finished phase: (results folder, copy, the copy's small files it lacks, the
+        files that mark a phase finished last). A folder with anything in it is the truth on its disk and
+        is left alone, so a phase deleted there to be trained again (play's done.json, a synergy folder)
+        stays deleted."""
         found = []
         for src, dest in self.pairs:
-            if _has_files(src) or not _finished_phases(dest):
+            if not _is_new(src) or not _finished_phases(dest):
                 continue
-            found.append((src, dest, list(small_files(dest, finished=True))))
+            files = [rel for rel in small_files(dest, finished=True) if not os.path.lexists(src / rel)]
+            files.sort(key=lambda rel: rel.name in FINISHED_MARKS)  # stable: a run's marks after its tables
+            if files or (src / RESTORING).exists():
+                found.append((src, dest, files))
         return found
 
     def restore(self) -> list[tuple[Path, Path, int]]:
         """Put back into each new results folder its copy's small files (:meth:`restorable`), as seeding it
         by hand from the copy would, so that the sweep skips what finished on another disk instead of
-        training it again; returns (results folder, copy, files copied)."""
+        training it again; returns (results folder, copy, files copied). The folder carries
+        :data:`RESTORING` until the last file has landed, so a restore cut short is finished by the next."""
         restored = []
         for src, dest, files in self.restorable():
+            src.mkdir(parents=True, exist_ok=True)
+            (src / RESTORING).touch()
+            copied = 0
             for rel in files:
-                _copy_whole(dest / rel, src / rel)
-            restored.append((src, dest, len(files)))
+                try:
+                    _copy_whole(dest / rel, src / rel)
+                except FileNotFoundError:  # gone from the copy since it was listed
+                    continue
+                copied += 1
+            (src / RESTORING).unlink()
+            restored.append((src, dest, copied))
         return restored
+
+    def not_put_back(self) -> list[tuple[Path, Path, list[Path]]]:
+        """For results folders that are not new: the finished phases of the copy that are not finished
+        there (their folders, relative to it), which a sweep trains again; (results folder, copy,
+        phases). Deleted there on purpose, or lost: the sweep says so, and a copy by hand keeps them."""
+        found = []
+        for src, dest in self.pairs:
+            if _is_new(src) or not dest.is_dir():
+                continue
+            lacking = sorted(
+                rel.parent for rel in small_files(dest, finished=True)
+                if rel.name in FINISHED_MARKS and not (src / rel).exists()
+            )  # fmt: skip
+            if lacking:
+                found.append((src, dest, lacking))
+        return found
 
     def update(self, warn: Callable[[str], None]) -> int:
         """Copy the finished phases' new or changed small files; returns how many were copied."""
