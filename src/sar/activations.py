@@ -32,6 +32,11 @@ from sar.policies import PolicyLike, describe_policy, resolve_policy
 from sar.rollout import run_episode
 from sar.synergies import as_enum
 
+RECORDING_FILE = "activations.npz"
+"""The file a recipe's synergy phase keeps its recording in, beside the basis fitted on it
+(:class:`sar.experiments.phases.SynergyPhase`); ``sar inspect --activations`` and the ablations read it."""
+
+
 FORMAT_VERSION = 1
 FILE_KIND = "activations"
 

@@ -206,7 +206,7 @@ def inspect(
     import zipfile
 
     from sar._npz import HEADER_KEY, ArtefactError
-    from sar.activations import ActivationSet, Probe
+    from sar.activations import RECORDING_FILE, ActivationSet, Probe
     from sar.synergies import Space, SynergyBasis, check_activations
 
     try:  # only the user's file is read here: whatever goes wrong is about it
@@ -228,12 +228,12 @@ def inspect(
     frames = None
     if activations is not None:  # read and checked before anything is printed
         if activations.is_dir():  # a recipe's synergies folder
-            if not (activations / "activations.npz").is_file():
+            if not (activations / RECORDING_FILE).is_file():
                 raise SarError(
-                    f"no activations.npz in {activations}: give the recording the basis was fitted on (a "
+                    f"no {RECORDING_FILE} in {activations}: give the recording the basis was fitted on (a "
                     "recipe's synergies/ folder holds it)"
                 )
-            activations = activations / "activations.npz"
+            activations = activations / RECORDING_FILE
         acts = ActivationSet.load(activations)
         frames = check_activations(acts.frames, name=str(activations))
         if frames.shape[1] != basis.n_muscles:

@@ -71,10 +71,10 @@ class BasisPhase(DerivedBasisPhase):
         return f"derive the {self.variant} basis of {self.n_synergies} synergies from the recorded play"
 
     def run(self) -> None:
-        from sar.activations import ActivationSet
+        from sar.activations import RECORDING_FILE, ActivationSet
         from sar.synergies import SynergyBasis
 
-        acts = ActivationSet.load(Path(self.synergy_dir) / "activations.npz")
+        acts = ActivationSet.load(Path(self.synergy_dir) / RECORDING_FILE)
         frames = acts.frames
         n = self.n_synergies
         if self.variant == "random":

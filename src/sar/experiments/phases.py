@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sar.activations import RECORDING_FILE
 from sar.checkpoints import checkpoint_step
 from sar.files import last_row, write_json_atomically
 from sar.runconfig import Method, TrainConfig
@@ -216,7 +217,7 @@ def fit_synergies_from_play(
         deterministic=deterministic,
         progress=progress,
     )
-    acts.save(out_dir / "activations.npz")
+    acts.save(out_dir / RECORDING_FILE)
     repeats = acts.check_fit(n_synergies)
     counts = {
         "recording": acts.recording,
@@ -397,7 +398,7 @@ class SubsetPhase(DerivedBasisPhase):
         from sar.synergies import SynergyBasis
 
         basis = SynergyBasis.load(Path(self.synergy_dir) / "synergies.npz").subset(range(self.count))
-        recorded = Path(self.synergy_dir) / "activations.npz"  # the fit's frames, where the fit kept them
+        recorded = Path(self.synergy_dir) / RECORDING_FILE  # the fit's frames, where the fit kept them
         frames = ActivationSet.load(recorded).frames if recorded.is_file() else None
         info = {"kind": f"first {self.count} synergies", "of": str(self.synergy_dir)}
         self.save(basis, info, frames)
