@@ -490,6 +490,9 @@ def test_a_mirror_keeps_every_finished_phase_and_a_folder_seeded_from_it_is_done
     assert plan.returncode == 0 and "8 phases" in plan.stdout and "; 8 done" in plan.stdout, plan.stdout
     # the same, by the sweep itself: a new results folder with --mirror gets the finished phases back
     new, spec = tmp_path / "new", str(out.parent / "smoke4.yaml")
+    kept = shutil.copytree(
+        kept, tmp_path / "kept", copy_function=shutil.copy2
+    )  # the fixture's stays as it is
     plan = _sar("sweep", spec, "--out", str(new), "--mirror", str(kept), "--dry-run")
     assert plan.returncode == 0 and "; 8 done" not in plan.stdout and not new.exists(), plan.stdout
     assert (
