@@ -26,7 +26,7 @@ agent:
   updates_per_step: 0.25
   normalize_obs: true
   clip_obs: 10.0
-  precision: fp32
+  precision: bf16
   device: auto
 synergies: null
 phi: 0.66
@@ -37,4 +37,4 @@ keep_replay_buffer: true
 eval_every: 50000
 eval_episodes: 50
 log_every_episodes: 20
-precision_source: 'auto: cpu has neither amx_bf16 nor avx512_bf16'
+precision_source: 'auto: cpu has avx512_bf16'
