@@ -24,7 +24,9 @@
 # (evaluations extra). On 2026-12-23, with items 1 and 2 done, on the 2-core AMD EPYC (85-110 samples/s per
 # core for the quick agent): 60.3 core-hours, item 3 (reorient/paper-samples) 20.7, item 4 (reorient/quick)
 # 9.0, item 5 (locomotion/medium) 19.6, item 7 (reorient/fast) 11.0. On 2026-12-24, with item 6's entry
-# added: 86.3, 43.7 of them held (item 6 32.3 in locomotion/medium's 52.5, item 7 11.4).
+# added: 86.3, 43.7 of them held (item 6 32.3 in locomotion/medium's 52.5, item 7 11.4). On the AVX512-BF16
+# "AMD EPYC" of 2026-12-24 (bf16, about 2.5x faster): 30.8, 16.6 held (item 3 6.6, item 5 7.6, item 6 12.3,
+# item 7 4.3).
 name: evidence
 out: ~/sar-results
 order: file                     # items in the order below; with --until, a free core takes the earliest
