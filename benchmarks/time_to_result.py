@@ -466,13 +466,9 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
     )
     found = machines(runs)
     result = compare(evals, column, ref, str(reference) if reference else None, found)
-    if reference and "reference_level" in result:
-        ref_kind = machines({("reference", 0): reference})["reference"]["0"]
-        result["reference_level"].update(reference_machine(ref_kind, found))
-    elif "reference_level" in result and "reference" in found:  # the reference candidate's own run
-        result["reference_level"].update(
-            reference_machine(found["reference"][min(found["reference"])], found)
-        )
+    if "reference_level" in result:  # from --reference, else from the reference candidate's own run
+        own = machines({("reference", 0): reference})["reference"] if reference else found["reference"]
+        result["reference_level"].update(reference_machine(own[min(own)], found))
     return {"machines": found, **result}
 
 

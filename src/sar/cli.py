@@ -12,12 +12,15 @@ import os
 import sys
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
 
 from sar.errors import SarError
+
+if TYPE_CHECKING:
+    from sar.mirror import Mirror
 
 app = typer.Typer(
     help="SAR: learn muscle synergies from play and use them as an RL action space.",
@@ -689,7 +692,7 @@ def sweep(
         raise SystemExit(1)
 
 
-def _restore_from_mirror(keep: Any, dry_run: bool) -> None:
+def _restore_from_mirror(keep: Mirror, dry_run: bool) -> None:
     """A new results folder (absent or empty) whose ``--mirror`` copy has finished phases (a new machine):
     put the copy's small files back first (:meth:`sar.mirror.Mirror.restore`), so that the sweep skips
     them; a dry run only says so. Finished phases of a copy that a folder in use lacks are named."""

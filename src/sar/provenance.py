@@ -58,28 +58,9 @@ def software() -> dict[str, str]:
     return versions
 
 
-def cpu_info() -> tuple[str, set[str]]:
-    """The CPU's model name and flags from /proc/cpuinfo (Linux); elsewhere ``platform``'s processor and no
-    flags. Also what ``precision: auto`` reads (:func:`sar.agents.decide_precision`)."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return platform.processor() or platform.machine(), set()
-    model, flags = "", set()
-    for line in text.splitlines():
-        key, _, value = line.partition(":")
-        key = key.strip()
-        if key == "model name" and not model:
-            model = value.strip()
-        elif key == "flags" and not flags:
-            flags = set(value.split())
-    return model or platform.machine(), flags
-
-
-def cpu_id() -> str | None:
-    """The CPU's vendor, family, model and stepping from /proc/cpuinfo (e.g. ``AuthenticAMD family 26 model
-    2 stepping 1``), None where it does not say. The model name alone does not tell machines apart: two VMs
-    of this project, an AVX2 one and an AVX512-BF16 one of about twice its speed, both say ``AMD EPYC``."""
+def _cpuinfo() -> dict[str, str] | None:
+    """Each key of /proc/cpuinfo with its first non-empty value (the first processor's, on x86); None
+    where the file cannot be read (not Linux)."""
     try:
         text = Path("/proc/cpuinfo").read_text()
     except OSError:
@@ -87,9 +68,25 @@ def cpu_id() -> str | None:
     fields: dict[str, str] = {}
     for line in text.splitlines():
         key, _, value = line.partition(":")
-        if not key.strip() and fields:
-            break  # the first processor's block ends at its blank line
-        fields.setdefault(key.strip(), value.strip())
+        if value.strip():
+            fields.setdefault(key.strip(), value.strip())
+    return fields
+
+
+def cpu_info() -> tuple[str, set[str]]:
+    """The CPU's model name and flags from /proc/cpuinfo (Linux); elsewhere ``platform``'s processor and no
+    flags. Also what ``precision: auto`` reads (:func:`sar.agents.decide_precision`)."""
+    fields = _cpuinfo()
+    if fields is None:
+        return platform.processor() or platform.machine(), set()
+    return fields.get("model name") or platform.machine(), set(fields.get("flags", "").split())
+
+
+def cpu_id() -> str | None:
+    """The CPU's vendor, family, model and stepping from /proc/cpuinfo (e.g. ``AuthenticAMD family 26 model
+    2 stepping 1``), None where it does not say. The model name alone does not tell machines apart: two VMs
+    of this project, an AVX2 one and an AVX512-BF16 one of about twice its speed, both say ``AMD EPYC``."""
+    fields = _cpuinfo() or {}
     parts = [fields.get("vendor_id")] + [
         f"{name} {fields[key]}"
         for key, name in (("cpu family", "family"), ("model", "model"), ("stepping", "stepping"))
