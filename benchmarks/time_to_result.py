@@ -287,34 +287,48 @@ def worse_per_sample(mine: dict[str, Any], sac: dict[str, Any], after: int = AFT
     return worse
 
 
-def machines(runs: dict[tuple[str, int], Path]) -> dict[str, dict[str, str]]:
-    """Each run's kind(s) of CPU (:func:`sar.provenance.cpu_kind`: model, features, family), from its
-    ``sessions.jsonl`` (:mod:`sar.provenance`; "not recorded" for a run
-    made before runs recorded it), per candidate and seed."""
-    from sar.provenance import cpu_kind, read_sessions
-
-    found: dict[str, dict[str, str]] = {}
-    for (name, seed), run in sorted(runs.items()):
-        cpus = sorted({cpu_kind(s.get("machine", {})) for s in read_sessions(run)})
-        found.setdefault(name, {})[str(seed)] = " / ".join(cpus) or NOT_RECORDED
-    return found
-
+Found = dict[str, dict[str, list[dict[str, Any]]]]
+"""Per candidate and seed (a string, as in the JSON), the :func:`sar.provenance.machine` records of a run's
+sessions; [] for a run made before runs recorded them."""
 
 NOT_RECORDED = "not recorded"
 
 
-def mixed_machines(found: dict[str, dict[str, str]]) -> list[str]:
-    """The distinct kinds of CPU recorded by the runs of ``found`` (:func:`machines`), if more than one (the
-    wall-clock ratios would then compare machines, not learners), with "not recorded" among them when some
-    runs record theirs and some do not (then nothing says the unrecorded ones ran on the same machine);
-    [] when all record one CPU, or none records any (runs made before the record: the benchmark's docs
-    name their machine). A run recorded before runs recorded the CPU's family counts as the kind of its
-    model and features (:func:`sar.provenance.distinct_kinds`)."""
+def machine_records(runs: dict[tuple[str, int], Path]) -> Found:
+    """Each run's machine records, from its ``sessions.jsonl`` (:mod:`sar.provenance`)."""
+    from sar.provenance import read_sessions
+
+    found: Found = {}
+    for (name, seed), run in sorted(runs.items()):
+        found.setdefault(name, {})[str(seed)] = [s.get("machine", {}) for s in read_sessions(run)]
+    return found
+
+
+def kind_label(records: list[dict[str, Any]]) -> str:
+    """A run's kind(s) of CPU (:func:`sar.provenance.cpu_kind`: model, features, family) joined by " / ",
+    or "not recorded"."""
+    from sar.provenance import cpu_kind
+
+    return " / ".join(sorted({cpu_kind(r) for r in records})) or NOT_RECORDED
+
+
+def machines(found: Found) -> dict[str, dict[str, str]]:
+    """The JSON's ``machines``: :func:`kind_label` per candidate and seed."""
+    return {name: {seed: kind_label(r) for seed, r in seeds.items()} for name, seeds in found.items()}
+
+
+def mixed_machines(found: Found) -> list[str]:
+    """The distinct kinds of CPU recorded by the runs of ``found``, if more than one (the wall-clock ratios
+    would then compare machines, not learners), with "not recorded" among them when some runs record
+    theirs and some do not (then nothing says the unrecorded ones ran on the same machine); [] when all
+    record one kind, or none records any (runs made before the record: the benchmark's docs name their
+    machine). A run recorded before runs recorded the CPU's family counts as the kind of its model and
+    features (:func:`sar.provenance.distinct_kinds`)."""
     from sar.provenance import distinct_kinds
 
-    values = [v for seeds in found.values() for v in seeds.values()]
-    cpus = distinct_kinds({cpu for v in values if v != NOT_RECORDED for cpu in v.split(" / ")})
-    if cpus and NOT_RECORDED in values:
+    runs = [records for seeds in found.values() for records in seeds.values()]
+    cpus = distinct_kinds(r for records in runs for r in records)
+    if cpus and not all(runs):
         cpus.append(NOT_RECORDED)
     return sorted(cpus) if len(cpus) > 1 else []
 
@@ -323,11 +337,11 @@ def pick(
     candidates: dict[str, Any],
     min_seeds: int = MIN_SEEDS,
     target: float = TARGET,
-    found: dict[str, dict[str, str]] | None = None,
+    found: Found | None = None,
 ) -> dict[str, Any]:
     """The pre-written rule (docs/performance.md): the smallest ``fraction_of_sac_time`` among candidates
     with ``worse_per_sample_than_sac`` empty; none with fewer than ``min_seeds`` seeds per candidate, and
-    none when the runs record different machines (``found``, :func:`machines`)."""
+    none when the runs record different machines (``found``, :func:`mixed_machines`)."""
     if found and (cpus := mixed_machines(found)):
         return {"candidate": None, "why": f"runs made on different machines ({' | '.join(cpus)}); no verdict"}
     few = {
@@ -353,7 +367,7 @@ def compare(
     column: str,
     reference: list[dict[str, str]] | None = None,
     reference_source: str | None = None,
-    found: dict[str, dict[str, str]] | None = None,
+    found: Found | None = None,
 ) -> dict[str, Any]:
     """Everything the JSON reports but the configs: :func:`summarise`, then the times to SAC's level and to
     the reference's, and the per-sample comparison with SAC."""
@@ -464,21 +478,22 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
         if reference
         else None
     )
-    found = machines(runs)
+    found = machine_records(runs)
     result = compare(evals, column, ref, str(reference) if reference else None, found)
     if "reference_level" in result:  # from --reference, else from the reference candidate's own run
-        own = machines({("reference", 0): reference})["reference"] if reference else found["reference"]
+        own = machine_records({("reference", 0): reference})["reference"] if reference else found["reference"]
         result["reference_level"].update(reference_machine(own[min(own)], found))
-    return {"machines": found, **result}
+    return {"machines": machines(found), **result}
 
 
-def reference_machine(ref: str, found: dict[str, dict[str, str]]) -> dict[str, Any]:
-    """The reference run's kind(s) of CPU (``ref``, as :func:`machines` gives it) and whether every run of
-    ``found`` records the same one (``side_by_side``): the second target, a fraction of the reference's
-    wall-clock, is a ratio of two machines' times otherwise, or of unknown ones when some record none."""
-    values = [v for seeds in found.values() for v in seeds.values()]
-    side = not mixed_machines({**found, "--reference": {"0": ref}}) and NOT_RECORDED not in (ref, *values)
-    out: dict[str, Any] = {"machine": ref, "side_by_side": side}
+def reference_machine(ref: list[dict[str, Any]], found: Found) -> dict[str, Any]:
+    """The reference run's kind(s) of CPU (its machine records ``ref``, :func:`kind_label`) and whether every
+    run of ``found`` records the same one (``side_by_side``): the second target, a fraction of the
+    reference's wall-clock, is a ratio of two machines' times otherwise, or of unknown ones when some
+    record none."""
+    runs = [records for seeds in found.values() for records in seeds.values()]
+    side = not mixed_machines({**found, "--reference": {"0": ref}}) and all([ref, *runs])
+    out: dict[str, Any] = {"machine": kind_label(ref), "side_by_side": side}
     if not side:
         out["note"] = (
             "the reference's run and the candidates' do not all record one kind of CPU: each candidate's "

@@ -67,11 +67,11 @@ def test_two_cpus_of_one_model_name_are_two_kinds(tmp_path):
     assert not same_kind(new, {**new, "cpu_id": "AuthenticAMD family 25"})
     unrecorded = {k: v for k, v in new.items() if k != "cpu_id"}
     assert same_kind(unrecorded, new)  # a run recorded before cpu_id was: its model and features decide
-    labels = {cpu_kind(old), cpu_kind(new), cpu_kind(unrecorded)}
-    assert distinct_kinds(labels) == sorted([cpu_kind(old), cpu_kind(new)])  # the unrecorded one folds in
+    assert distinct_kinds([old, new, unrecorded]) == sorted([cpu_kind(old), cpu_kind(new)])  # it folds in
     zen4 = {**new, "cpu_id": "AuthenticAMD family 25"}
-    assert len(distinct_kinds({cpu_kind(new), cpu_kind(zen4), cpu_kind(unrecorded)})) == 3  # could be either
-    assert distinct_kinds(["Intel Xeon", "Intel Xeon"]) == ["Intel Xeon"]
+    assert len(distinct_kinds([new, zen4, unrecorded])) == 3  # it could be either
+    assert distinct_kinds([unrecorded]) == [cpu_kind(unrecorded)]  # no recorded kind to fold into
+    assert distinct_kinds([{"cpu": "Intel Xeon"}] * 2) == ["Intel Xeon (no listed features)"]
     here = machine()
     record_session(tmp_path, 0)
     assert cpu_kind(read_sessions(tmp_path)[0]["machine"]) == cpu_kind(here)  # the kind a sweep compares

@@ -141,16 +141,18 @@ def test_the_pick_follows_the_written_rule_and_needs_three_seeds():
     two = {n: {s: ev for s, ev in seeds.items() if s < 2} for n, seeds in runs.items()}
     assert ttr.compare(two, COL)["pick"]["candidate"] is None
     # wall-clock ratios of runs made on different CPUs compare machines: no verdict; unrecorded runs pass
-    found = {n: {str(s): "Intel Xeon" for s in seeds} for n, seeds in runs.items()}
+    xeon, epyc = {"cpu": "Intel Xeon", "isa": ["avx2"]}, {"cpu": "AMD EPYC", "isa": ["avx2"]}
+    found = {n: {str(s): [xeon] for s in seeds} for n, seeds in runs.items()}
     assert ttr.compare(runs, COL, found=found)["pick"]["candidate"] == "fast"
-    none = {n: dict.fromkeys(seeds, "not recorded") for n, seeds in found.items()}  # made before the record
+    none = {n: {s: [] for s in seeds} for n, seeds in found.items()}  # made before runs recorded it
     assert ttr.compare(runs, COL, found=none)["pick"]["candidate"] == "fast"
-    found["fast"]["2"] = "not recorded"  # beside recorded runs: nothing says it ran on the same machine
+    found["fast"]["2"] = []  # beside recorded runs: nothing says it ran on the same machine
     unknown = ttr.compare(runs, COL, found=found)["pick"]
-    assert unknown["candidate"] is None and "different machines (Intel Xeon | not recorded)" in unknown["why"]
-    found["fast"]["2"] = "AMD EPYC"
+    assert unknown["candidate"] is None
+    assert "different machines (Intel Xeon (avx2) | not recorded)" in unknown["why"]
+    found["fast"]["2"] = [epyc]
     mixed = ttr.compare(runs, COL, found=found)["pick"]
-    assert mixed["candidate"] is None and "different machines (AMD EPYC | Intel Xeon)" in mixed["why"]
+    assert mixed["candidate"] is None and "(AMD EPYC (avx2) | Intel Xeon (avx2))" in mixed["why"]
 
 
 def test_runs_and_a_reference_of_one_cpu_model_name_but_other_features_are_other_machines(tmp_path):
@@ -170,21 +172,26 @@ def test_runs_and_a_reference_of_one_cpu_model_name_but_other_features_are_other
         return folder
 
     avx2, bf16, zen5 = ["avx2"], ["avx512_bf16", "avx512f", "avx2"], "AuthenticAMD family 26"
-    found = ttr.machines({("sac", 0): run("a", avx2), ("sac", 1): run("b", bf16, zen5)})
+    found = ttr.machine_records({("sac", 0): run("a", avx2), ("sac", 1): run("b", bf16, zen5)})
     assert ttr.mixed_machines(found) == [
         "AMD EPYC (avx2)", "AMD EPYC (avx512_bf16, avx512f, avx2; AuthenticAMD family 26)",
     ]  # fmt: skip
-    same = ttr.machines({("sac", 0): run("c", bf16), ("fast", 0): run("d", bf16, zen5)})
+    assert ttr.machines(found)["sac"] == dict(zip("01", ttr.mixed_machines(found), strict=True))
+    same = ttr.machine_records({("sac", 0): run("c", bf16), ("fast", 0): run("d", bf16, zen5)})
     assert ttr.mixed_machines(same) == []  # "c" was recorded before cpu_id was
-    zen4 = ttr.machines(
+    zen4 = ttr.machine_records(
         {("sac", 0): run("e", bf16, "AuthenticAMD family 25"), ("fast", 0): run("f", bf16, zen5)}
     )
     assert len(ttr.mixed_machines(zen4)) == 2
+    either = ttr.mixed_machines({**zen4, "old": {"0": same["sac"]["0"]}})  # unrecorded id: could be either
+    assert len(either) == 3 and ttr.kind_label(same["sac"]["0"]) in either
     kind = same["fast"]["0"]
-    assert ttr.reference_machine(kind, same) == {"machine": kind, "side_by_side": True}
-    other = ttr.reference_machine("AMD EPYC (avx2)", same)
+    assert ttr.reference_machine(kind, same) == {"machine": ttr.kind_label(kind), "side_by_side": True}
+    other = ttr.reference_machine(found["sac"]["0"], same)
+    assert other["machine"] == "AMD EPYC (avx2)"
     assert not other["side_by_side"] and "two machines" in other["note"]
-    assert not ttr.reference_machine(ttr.NOT_RECORDED, same)["side_by_side"]  # nothing says it ran here
+    assert not ttr.reference_machine([], same)["side_by_side"]  # nothing says it ran here
+    assert ttr.reference_machine([], same)["machine"] == ttr.NOT_RECORDED
     alone = {"reference": {"0": kind}}  # the reference candidate measured alone: its own machine
     assert ttr.reference_machine(kind, alone)["side_by_side"]
 

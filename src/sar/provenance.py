@@ -23,6 +23,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterable
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -131,22 +132,16 @@ def same_kind(a: dict[str, Any], b: dict[str, Any]) -> bool:
     return not (a.get("cpu_id") and b.get("cpu_id")) or a["cpu_id"] == b["cpu_id"]
 
 
-def distinct_kinds(labels: set[str] | list[str]) -> list[str]:
-    """The kinds of CPU among :func:`cpu_kind` labels, sorted, with a label that lacks a ``cpu_id``
-    folded into the one label of its model and features that has one (:func:`same_kind`); where that
-    model and features come with two ids, it stays apart (it could be either)."""
-    by_base: dict[str, set[str]] = {}
-    for label in labels:
-        head, sep, tail = label.rpartition(" (")
-        features, _, ident = tail.rstrip(")").partition("; ") if sep else ("", "", "")
-        by_base.setdefault(f"{head} ({features})" if sep else label, set()).add(label if ident else "")
-    kinds = []
-    for base, seen in by_base.items():
-        with_id = sorted(seen - {""})
-        if len(with_id) <= 1:
-            kinds.append(with_id[0] if with_id else base)
-        else:
-            kinds += [*with_id, *([base] if "" in seen else [])]
+def distinct_kinds(records: Iterable[dict[str, Any]]) -> list[str]:
+    """The kinds of CPU among :func:`machine` records, as sorted :func:`cpu_kind` labels. A record made
+    before ``cpu_id`` was recorded folds into the one recorded kind it matches (:func:`same_kind`); where
+    it matches none, or two (it could be either), it stays a kind of its own."""
+    records = list(records)
+    recorded = {cpu_kind(r): r for r in records if r.get("cpu_id")}
+    kinds = set(recorded)
+    for r in records:
+        if not r.get("cpu_id") and sum(same_kind(r, k) for k in recorded.values()) != 1:
+            kinds.add(cpu_kind(r))
     return sorted(kinds)
 
 
