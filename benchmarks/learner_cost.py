@@ -6,11 +6,16 @@ the cost stops it").
 Each candidate (names as in benchmarks/time_to_result.py: a learner with the quick presets' run settings,
 ``NAME:U[:W]`` for U updates per sample and widths scaled by W) gets its agent on myoHandReorient8-v0
 (``--env``: another, e.g. myoLegWalk-v0) with 4 envs, precision auto, one torch thread; 2,000 samples of
-random actions fill its buffer. Then, in ``--rounds`` rounds that visit the candidates in turn (so a busy
-neighbour on the machine slows all alike), it times ``--updates`` gradient updates (batch 256) and 250 vector
-steps of collection without updates (the policy acting, the envs stepping, the buffer storing). Medians over
-rounds. Derived: samples per second at the candidate's updates per sample = 1 / (collect s per sample +
-updates per sample x s per update), and each one's ratio to ``sac``. Prints one JSON object (the last line).
+random actions fill its buffer (with ``--trained RUNS``, a ``benchmarks/time_to_result.py`` folder: each
+candidate's trained agent of seed ``--seed`` instead, with its weights, normaliser and whole replay buffer,
+so that the cost is that of the end of its training). Then, in ``--rounds`` rounds that visit the
+candidates in turn (so a busy neighbour on the machine slows all alike), it times ``--updates`` gradient
+updates (batch 256) and 250 vector steps of collection without updates (the policy acting, the envs
+stepping, the buffer storing). Medians over rounds. Derived: samples per second at the candidate's
+updates per sample = 1 / (collect s per sample + updates per sample x s per update), and each one's ratio
+to ``sac``. Prints one JSON object (the last line), with each candidate's whole agent config (``config``):
+``benchmarks/time_to_result.py --costs`` takes these costs per sample, measured side by side, in place of
+wall-clock measured one run after another.
 
 ``--critic-grads`` measures, instead, what :mod:`sar.frozen_critic` saves: on each candidate's own agent,
 ``--rounds`` pairs of ``--updates`` updates with the freeze and without it (the critic weights' gradients
@@ -49,15 +54,50 @@ def _agent(name: str) -> Any:
     return ttr.agent_for(name)
 
 
-def build(name: str, env_id: str = ENV) -> Any:
+def build(name: str, env_id: str = ENV, trained: Path | None = None) -> Any:
+    """The candidate's agent with 2,000 samples of random actions in its buffer; with ``trained`` (a
+    trained run's saved agent, :func:`trained_run`), that run's weights, normaliser and replay buffer
+    instead."""
     from sar.agents import Agent, make_vec_env
     from sar.envs import make_env
+    from sar.errors import SarError
 
     cfg = replace(_agent(name), learning_starts=2000)
     venv = make_vec_env([lambda: make_env(env_id)] * cfg.n_envs, cfg)
-    agent = Agent.create(cfg, venv, seed=0)
-    agent.model.learn(2000)  # random actions into the buffer (learning starts at 2000), no update yet
+    if trained is not None:
+        agent = Agent.load(trained, cfg, venv, replay_buffer=True)
+        if agent.model.replay_buffer.size() == 0:
+            raise SarError(f"{trained}: no replay buffer saved with it; give a run saved with its buffer")
+        agent.model._setup_learn(0, reset_num_timesteps=False)  # resets the envs (loading cleared them)
+    else:
+        agent = Agent.create(cfg, venv, seed=0)
+        agent.model.learn(2000)  # random actions into the buffer (learning starts at 2000), no update yet
+    # the timed collections advance the step count past learn()'s total, where a linear learning-rate
+    # schedule (SAC's) would turn negative and the updates climb the loss: its progress stays at the start
+    agent.model._total_timesteps = 10**15
     return agent
+
+
+def trained_run(runs: Path, name: str, seed: int) -> Path:
+    """A candidate's trained agent in a ``benchmarks/time_to_result.py`` folder: ``RUNS/NAME/seedS/final``,
+    or the checkpoint of a run that ended at its ``--hours`` (stopped, so without ``final/``); refused
+    when the run's config.yaml holds another agent than the candidate's name gives now."""
+    from sar.errors import SarError
+    from sar.runconfig import TrainConfig
+
+    run = runs / name.replace(":", "_") / f"seed{seed}"
+    if (run / "config.yaml").is_file():
+        saved, want = TrainConfig.load(run / "config.yaml").agent, _agent(name)
+        if "auto" in (saved.precision.value, want.precision.value):  # as TrainConfig.same_learning does
+            saved = replace(saved, precision=want.precision)
+        if saved != want:
+            raise SarError(f"--trained: {run} trained another agent than {name} gives now (its config.yaml)")
+    for saved in (run / "final", run / "checkpoint"):
+        if (saved / "model.zip").is_file():
+            return saved
+    raise SarError(
+        f"--trained {runs}: no trained agent of {name} seed {seed} in {run}; finish that run first"
+    )
 
 
 def time_updates(agent: Any, n: int) -> float:
@@ -142,6 +182,7 @@ def main() -> None:
     import torch
 
     from sar.agents import resolve_precision
+    from sar.errors import SarError
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     parser.add_argument("--algos", default="sac,tqc,crossq,simba")
@@ -150,7 +191,15 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     parser.add_argument("--critic-grads", action="store_true", help="what sar.frozen_critic saves, instead")
     parser.add_argument("--env", default=ENV, help="e.g. myoLegWalk-v0 (80 muscles) for the legs' costs")
+    parser.add_argument(
+        "--trained",
+        type=Path,
+        help="a time_to_result.py --out folder: time its finished runs' agents instead",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="with --trained: whose run")
     args = parser.parse_args()
+    if args.seed and not args.trained:
+        parser.error("--seed picks a run of --trained; give --trained RUNS too")
     torch.set_num_threads(1)
     names = [n.strip() for n in args.algos.split(",") if n.strip()]
     if args.critic_grads:
@@ -159,7 +208,13 @@ def main() -> None:
             args.out.write_text(json.dumps(result, indent=1))
         print(json.dumps(result))
         return
-    agents = {n: build(n, args.env) for n in names}
+    try:
+        finals = {
+            n: trained_run(args.trained.expanduser(), n, args.seed) if args.trained else None for n in names
+        }
+        agents = {n: build(n, args.env, finals[n]) for n in names}
+    except SarError as exc:
+        parser.error(str(exc))
     for agent in agents.values():  # warm-up: first calls allocate
         time_updates(agent, 3)
     update: dict[str, list[float]] = {n: [] for n in names}
@@ -174,6 +229,7 @@ def main() -> None:
                     "torch": version("torch"), "stable_baselines3": version("stable-baselines3"),
                     "sb3_contrib": version("sb3-contrib"), "torch_threads": torch.get_num_threads()},
         "rounds": args.rounds, "updates_per_round": args.updates, "candidates": {},
+        "agents": {n: str(f) for n, f in finals.items()} if args.trained else "fresh, 2,000 random samples",
         "provenance": measured_with(Path(__file__).parent),
     }  # fmt: skip
     for n, agent in agents.items():
@@ -181,6 +237,10 @@ def main() -> None:
         u, c = statistics.median(update[n]), statistics.median(collect[n])
         params = sum(p.numel() for p in agent.model.policy.parameters())  # target critics included
         result["candidates"][n] = {
+            # the candidate's config, which time_to_result.py --costs matches with its runs (learning_starts
+            # is set here only to fill the buffer with random actions first)
+            "config": _agent(n).to_dict(),
+            "random_samples_first": None if args.trained else cfg.learning_starts,
             "algo": cfg.algo.value, "net_arch": list(cfg.net_arch), "critic_arch": list(cfg.critic_arch),
             "precision": resolve_precision(cfg.precision).value, "updates_per_sample": cfg.updates_per_step,
             "parameters": params, "update_ms": round(u * 1e3, 2), "collect_ms_per_sample": round(c * 1e3, 3),

@@ -39,9 +39,10 @@ candidate:
 - ``worse_per_sample_than_sac``: evaluation steps from 50k samples on (50k included) where its band lies
   wholly below SAC's at the same step (SAC's nearest evaluation within half its median interval);
 - ``pick``: the rule of docs/performance.md applied: among candidates with ``worse_per_sample_than_sac``
-  empty, the smallest ``fraction_of_sac_time``, and whether it meets the target (at most 1/3); no pick
-  when any candidate has fewer than 3 seeds, or when the runs record more than one kind of CPU (or some
-  record one and some none);
+  empty, the smallest fraction of SAC's time (``measure``: ``fraction_of_sac_cost`` with ``--costs``,
+  else ``fraction_of_sac_time``), and whether it meets the target (at most 1/3); no pick when any
+  candidate has fewer than 3 seeds, or when the runs (and the ``--costs`` measurements) record more than
+  one kind of CPU (or some record one and some none);
 - ``machines``: each run's kind of CPU (model, features, family: :func:`sar.provenance.cpu_kind`) from its
   ``sessions.jsonl`` (:mod:`sar.provenance`), "not recorded"
   for runs made before runs recorded it (wall-clock ratios hold only between runs of one machine);
@@ -53,7 +54,17 @@ candidate:
   from another run or machine is labelled so (``machine``, and ``side_by_side`` false with a ``note`` when
   it and the candidates do not record one kind of CPU): ratios are only sound side by side
   (docs/performance.md).
-Plot: ``OUT/time_to_result.png`` (and .svg), both axes.
+- with ``--costs FILE [FILE ...]`` (``benchmarks/learner_cost.py`` JSON files of these candidates, and of
+  ``reference`` with ``--reference``; one of fresh agents and one of trained ones with its ``--trained``):
+  times without the host's drift. Runs made one after another on a shared host drift with it by more than
+  the learners differ (docs/performance.md, 2026-12-24); a run's samples do not, and costs measured side
+  by side in one process drift alike. So each time to a level also comes as samples x the candidate's
+  cost per sample (the mean over the files): ``cost_s`` beside ``train_s``, ``fraction_of_sac_cost``,
+  ``fraction_of_reference_cost``, ``at_equal_cost`` (where the curve that costs least in all ends), and
+  ``costs`` (the files, each one's cost per sample, the machines); the pick then uses
+  ``fraction_of_sac_cost``. Files of other configs (their ``config``), of another env, or missing a
+  candidate are refused before anything trains.
+Plot: ``OUT/time_to_result.png`` (and .svg), both axes (with ``--costs``, a third: samples x cost).
 
 With ``--mirror DIR`` (outside ``OUT``), each finished run's small files (:mod:`sar.mirror`'s list:
 config.yaml, metrics.csv, evals.csv, done.json, sessions.jsonl, never checkpoints), a reference run that
@@ -338,27 +349,34 @@ def pick(
     min_seeds: int = MIN_SEEDS,
     target: float = TARGET,
     found: Found | None = None,
+    measure: str = "fraction_of_sac_time",
 ) -> dict[str, Any]:
-    """The pre-written rule (docs/performance.md): the smallest ``fraction_of_sac_time`` among candidates
-    with ``worse_per_sample_than_sac`` empty; none with fewer than ``min_seeds`` seeds per candidate, and
-    none when the runs record different machines (``found``, :func:`mixed_machines`)."""
+    """The pre-written rule (docs/performance.md): the smallest fraction of SAC's time (``measure``:
+    ``fraction_of_sac_time``, wall-clock as measured, or ``fraction_of_sac_cost``, samples x cost per
+    sample side by side) among candidates with ``worse_per_sample_than_sac`` empty; none with fewer than
+    ``min_seeds`` seeds per candidate, and none when the runs (and the costs' measurement, as ``--costs``
+    in ``found``) record different machines (:func:`mixed_machines`)."""
     if found and (cpus := mixed_machines(found)):
-        return {"candidate": None, "why": f"runs made on different machines ({' | '.join(cpus)}); no verdict"}
+        what = "runs and --costs measurements" if "--costs" in found else "runs"
+        return {
+            "candidate": None,
+            "why": f"{what} made on different machines ({' | '.join(cpus)}); no verdict",
+        }
     few = {
         n: len(s["seeds"]) for n, s in candidates.items() if n != "reference" and len(s["seeds"]) < min_seeds
     }
     if few:
         return {"candidate": None, "why": f"fewer than {min_seeds} seeds: {few}; no verdict yet"}
     eligible = {
-        n: s["fraction_of_sac_time"] for n, s in candidates.items()
-        if n != "reference" and not s["worse_per_sample_than_sac"] and s["fraction_of_sac_time"] is not None
+        n: s[measure] for n, s in candidates.items()
+        if n != "reference" and not s["worse_per_sample_than_sac"] and s[measure] is not None
     }  # fmt: skip
     if not eligible:
         return {"candidate": None, "why": "no candidate reaches SAC's level without being worse per sample"}
     best = min(eligible, key=lambda n: eligible[n])
     return {
-        "candidate": best, "fraction_of_sac_time": eligible[best], "meets_target": eligible[best] <= target,
-        "target": target, "eligible": eligible,
+        "candidate": best, measure: eligible[best], "meets_target": eligible[best] <= target,
+        "target": target, "eligible": eligible, "measure": measure,
     }  # fmt: skip
 
 
@@ -368,9 +386,11 @@ def compare(
     reference: list[dict[str, str]] | None = None,
     reference_source: str | None = None,
     found: Found | None = None,
+    costs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Everything the JSON reports but the configs: :func:`summarise`, then the times to SAC's level and to
-    the reference's, and the per-sample comparison with SAC."""
+    the reference's, and the per-sample comparison with SAC; with ``costs`` (:func:`load_costs`) also each
+    time as samples x cost per sample (:func:`with_costs`), which the pick then uses."""
     summary = summarise(runs, column)
     result: dict[str, Any] = {"candidates": summary}
     if "sac" in summary:
@@ -388,7 +408,6 @@ def compare(
             s["fraction_of_sac_time"] = reached["train_s"] / sac_s if reached else None
             s["worse_per_sample_than_sac"] = worse_per_sample(s, summary["sac"])
         summary["sac"]["fraction_of_sac_time"] = 1.0  # by definition, also where it never held its level
-        result["pick"] = pick(summary, found=found)
     if reference is None and "reference" in runs:
         reference, reference_source = runs["reference"][min(runs["reference"])], "this benchmark's run"
     if reference:
@@ -401,11 +420,133 @@ def compare(
             "how": "mean of its last 3 evaluations; its time: first two in a row at the level, else its "
                    "whole training",
         }  # fmt: skip
+        result["reference_level"]["samples"] = int(reference[j if j is not None else -1]["step"])
         for name, s in summary.items():
             s["to_reference_level"] = time_to(s, runs[name], column, ref_level)
             reached = s["to_reference_level"]["mean_curve"]
             s["fraction_of_reference_time"] = reached["train_s"] / ref_s if reached else None
+    if costs:
+        with_costs(result, costs)
+        if found is not None:
+            found = {**found, "--costs": {str(i): [m] if m else [] for i, m in enumerate(costs["machines"])}}
+    if "sac" in summary:
+        measure = "fraction_of_sac_cost" if costs else "fraction_of_sac_time"
+        result["pick"] = pick(summary, found=found, measure=measure)
     return result
+
+
+# --------------------------------------------- time without the host's drift: samples x side-by-side cost
+COST_HOW = (
+    "samples to the level x the learner's seconds per sample measured side by side "
+    "(benchmarks/learner_cost.py: the candidates visited in turn in one process, so a host that slows "
+    "slows all alike), in place of wall-clock measured one run after another"
+)
+
+
+def load_costs(
+    paths: list[Path], names: list[str], env: str, optional: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """:func:`compare`'s ``costs`` from one or more ``benchmarks/learner_cost.py`` JSON files: per candidate
+    the mean over the files of its seconds per sample (:func:`read_costs`), each file's, and the machines
+    they were measured on. Several files: a sample's cost changes along a run (its weights, its buffer,
+    its episodes), so docs/performance.md averages a fresh agent's and a trained one's. A name of
+    ``optional`` (the ``--reference`` run's ``reference``, which a file of trained agents may lack) is
+    averaged over the files that have it, and left out where none has."""
+    read = [read_costs(path, names, env, optional) for path in paths]
+    have = [n for n in [*names, *optional] if any(n in r["per_sample_s"] for r in read)]
+    files = {n: [r["per_sample_s"][n] for r in read if n in r["per_sample_s"]] for n in have}
+    return {
+        "sources": [str(p) for p in paths], "measured_at": [r["measured_at"] for r in read],
+        "machines": [r["machine"] for r in read],
+        "per_sample_s": {n: float(np.mean(v)) for n, v in files.items()}, "per_file_s": files,
+        "how": COST_HOW,
+    }  # fmt: skip
+
+
+def read_costs(path: Path, names: list[str], env: str, optional: tuple[str, ...] = ()) -> dict[str, Any]:
+    """One ``benchmarks/learner_cost.py`` JSON: each candidate's seconds per sample (collection + updates
+    per sample x one update), the machine it was measured on and when. Refused (SarError naming the fix)
+    when it is of another env, lacks a candidate of ``names`` (those of ``optional`` may be absent), or
+    measured another config of one (or predates its ``config`` record)."""
+    from sar.errors import SarError
+
+    algos = ",".join([*names, *optional])
+    fix = (
+        f"measure them: python benchmarks/learner_cost.py --algos {algos} --env {env} --out {path} "
+        "(with --trained RUNS for trained agents)"
+    )
+    if not path.is_file():
+        raise SarError(f"--costs {path}: no such file; {fix}")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise SarError(f"--costs {path}: cannot read it as JSON ({exc}); {fix}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("candidates"), dict):
+        raise SarError(f"--costs {path}: not a benchmarks/learner_cost.py result; {fix}")
+    if data.get("env") != env:
+        raise SarError(f"--costs {path}: measured on {data.get('env')}, the runs on {env}; {fix}")
+    per_sample: dict[str, float] = {}
+    for name in [*names, *optional]:
+        cost = data["candidates"].get(name)
+        if cost is None and name in optional:
+            continue
+        if cost is None:
+            raise SarError(f"--costs {path}: no cost of {name}; {fix}")
+        if not isinstance(cost, dict) or cost.get("config") != json.loads(
+            json.dumps(agent_for(name).to_dict())
+        ):
+            raise SarError(
+                f"--costs {path}: {name} was measured with another config than it gives now (or before "
+                f"learner_cost.py recorded its config); {fix}"
+            )
+        try:
+            update_ms = float(cost["updates_per_sample"]) * float(cost["update_ms"])
+            per_sample[name] = (float(cost["collect_ms_per_sample"]) + update_ms) / 1e3
+        except (KeyError, TypeError, ValueError):
+            raise SarError(f"--costs {path}: {name} lacks its update or collection time; {fix}") from None
+    provenance = data.get("provenance") or {}
+    return {"measured_at": provenance.get("at"), "machine": provenance.get("machine") or {},
+            "per_sample_s": per_sample}  # fmt: skip
+
+
+def with_costs(result: dict[str, Any], costs: dict[str, Any]) -> None:
+    """Add to :func:`compare`'s ``result`` each time to a level as samples x cost per sample (``cost_s``),
+    the fractions of SAC's and of the reference's so measured (``fraction_of_sac_cost``,
+    ``fraction_of_reference_cost``) and the levels at equal cost (``at_equal_cost``: where the candidate
+    whose curve costs least in all ends). Runs one after another on a shared host drift with it by more
+    than learners differ (docs/performance.md, 2026-12-24); samples do not, and costs side by side drift
+    alike."""
+    per = costs["per_sample_s"]
+    summary = result["candidates"]
+    result["costs"] = {**costs, "machines": [kind_label([m] if m else []) for m in costs["machines"]]}
+    for name, s in summary.items():
+        for key in ("to_sac_level", "to_reference_level"):
+            if reached := (s.get(key) or {}).get("mean_curve"):
+                reached["cost_s"] = reached["samples"] * per[name]
+    if "sac_level" in result:
+        sac = summary["sac"]
+        samples = (sac["to_sac_level"]["mean_curve"] or {}).get("samples") or sac["curve"]["samples"][-1]
+        result["sac_level"]["cost_s"] = samples * per["sac"]
+        for s in summary.values():
+            reached = s["to_sac_level"]["mean_curve"]
+            s["fraction_of_sac_cost"] = reached["cost_s"] / result["sac_level"]["cost_s"] if reached else None
+        sac["fraction_of_sac_cost"] = 1.0  # by definition, as its fraction of time
+    if "reference_level" in result and "reference" not in per:
+        result["reference_level"]["cost_note"] = (
+            "no --costs file has the reference's: no fraction of its cost"
+        )
+    if "reference_level" in result and "reference" in per:
+        ref = result["reference_level"]
+        ref["cost_s"] = ref["samples"] * per["reference"]
+        for s in summary.values():
+            reached = s["to_reference_level"]["mean_curve"]
+            s["fraction_of_reference_cost"] = reached["cost_s"] / ref["cost_s"] if reached else None
+    horizon = min(s["curve"]["samples"][-1] * per[name] for name, s in summary.items())
+    for name, s in summary.items():
+        c = s["curve"]
+        within = [k for k, n in enumerate(c["samples"]) if n * per[name] <= horizon * (1 + 1e-9)]
+        at = {key: c[key][within[-1]] if within else None for key in ("samples", "mean", "lo", "hi")}
+        s["at_equal_cost"] = {"cost_s": horizon, **at}  # None: its first evaluation costs more
 
 
 def band_text(result: dict[str, Any]) -> str:
@@ -426,7 +567,8 @@ def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
+    per = (result.get("costs") or {}).get("per_sample_s")
+    fig, axes = plt.subplots(1, 3 if per else 2, figsize=(18 if per else 12, 4.6))
     for k, (name, s) in enumerate(result["candidates"].items()):
         colour = "0.35" if name == "reference" else f"C{k}"
         n = len(s["seeds"])
@@ -441,7 +583,15 @@ def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
         hi = np.array([np.nan if v is None else v for v in w["hi"]], dtype=float)
         axes[1].plot(t, mean, color=colour, label=label)
         axes[1].fill_between(t, lo, hi, color=colour, alpha=0.2)
-    xlabels = ("samples (thousands)", "training wall-clock (minutes, one pinned core each)")
+        if per:
+            cost = np.array(c["samples"]) * per[name] / 60
+            axes[2].plot(cost, c["mean"], marker=".", color=colour, label=label)
+            axes[2].fill_between(cost, c["lo"], c["hi"], color=colour, alpha=0.2)
+    xlabels = [
+        "samples (thousands)",
+        "training wall-clock (minutes, one pinned core each, one run after another)",
+        *(["samples x cost per sample measured side by side (minutes)"] if per else []),
+    ]
     for ax, xlabel in zip(axes, xlabels, strict=True):
         if "sac_level" in result:
             ax.axhline(
@@ -461,8 +611,14 @@ def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
     fig.savefig(path.with_suffix(".svg"))
 
 
-def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | None) -> dict[str, Any]:
-    """:func:`compare` on the runs' evals.csv files as they are on disk (checked first)."""
+def analyse(
+    runs: dict[tuple[str, int], Path],
+    column: str,
+    reference: Path | None,
+    costs: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """:func:`compare` on the runs' evals.csv files as they are on disk (checked first), with ``costs``
+    (:func:`load_costs`) if given."""
     from sar.errors import SarError
     from sar.files import read_table
 
@@ -479,7 +635,7 @@ def analyse(runs: dict[tuple[str, int], Path], column: str, reference: Path | No
         else None
     )
     found = machine_records(runs)
-    result = compare(evals, column, ref, str(reference) if reference else None, found)
+    result = compare(evals, column, ref, str(reference) if reference else None, found, costs)
     if "reference_level" in result:  # from --reference, else from the reference candidate's own run
         own = machine_records({("reference", 0): reference})["reference"] if reference else found["reference"]
         result["reference_level"].update(reference_machine(own[min(own)], found))
@@ -536,12 +692,19 @@ def main() -> None:
     parser.add_argument("--reference", type=Path, help="a reference run directory (its evals.csv)")
     parser.add_argument("--report-only", action="store_true", help="train nothing; summarise what exists")
     parser.add_argument(
+        "--costs",
+        type=Path,
+        nargs="+",
+        help="benchmarks/learner_cost.py JSONs: times as samples x the mean of their costs per sample",
+    )
+    parser.add_argument(
         "--mirror", type=Path, help="copy finished runs' small files and the analysis here as runs finish"
     )
     args = parser.parse_args()
     args.out = args.out.expanduser()  # a quoted "~/..." means the home folder here too
     args.mirror = args.mirror.expanduser() if args.mirror else None
     args.reference = args.reference.expanduser() if args.reference else None
+    args.costs = [c.expanduser() for c in args.costs] if args.costs else None
     if args.mirror:
         from sar.mirror import Mirror
 
@@ -560,6 +723,11 @@ def main() -> None:
             (n, s): run_config(n, task, s, args.samples, args.eval_every) for s in seeds for n in names
         }
     except (SarError, ValueError) as exc:
+        parser.error(str(exc))
+    try:  # a wrong --costs is said now, not after hours of training
+        optional = ("reference",) if args.reference and "reference" not in names else ()
+        costs = load_costs(args.costs, names, task["env"], optional) if args.costs else None
+    except SarError as exc:
         parser.error(str(exc))
     budget = args.hours * 3600 if args.hours else float("inf")
     runs = {key: args.out / key[0].replace(":", "_") / f"seed{key[1]}" for key in configs}
@@ -591,7 +759,7 @@ def main() -> None:
             "eval_episodes": task["episodes"], "configs": {n: agent_for(n).to_dict() for n in names},
             "runs_of_other_configs": other,
             "not_finished": sorted(f"{n} seed {s}" for n, s in runs.keys() - done.keys()),
-            **analyse(done, task["column"], args.reference),
+            **analyse(done, task["column"], args.reference, costs),
             "analysed_with": measured_with(Path(__file__).parent),  # the runs': their sessions.jsonl
         }  # fmt: skip
         (args.out / "time_to_result.json").write_text(json.dumps(result, indent=1))

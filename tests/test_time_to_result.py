@@ -155,6 +155,147 @@ def test_the_pick_follows_the_written_rule_and_needs_three_seeds():
     assert mixed["candidate"] is None and "(AMD EPYC (avx2) | Intel Xeon (avx2))" in mixed["why"]
 
 
+def _costs(per_sample_ms, machine=None):
+    """A learner_cost.py result as load_costs reads it: each candidate's config and its costs, split into
+    half collection and half updates at its updates per sample."""
+    candidates = {}
+    for name, ms in per_sample_ms.items():
+        agent = ttr.agent_for(name)
+        candidates[name] = {
+            "config": agent.to_dict(), "updates_per_sample": agent.updates_per_step,
+            "collect_ms_per_sample": ms / 2, "update_ms": ms / 2 / agent.updates_per_step,
+        }  # fmt: skip
+    return {"env": "myoHandReorient8-v0", "candidates": candidates, "provenance": {"machine": machine or {}}}
+
+
+def test_costs_side_by_side_take_a_drifting_host_out_of_the_times_and_the_pick(tmp_path):
+    """On a shared host one run after another, the same learner's wall-clock drifts (docs/performance.md,
+    2026-12-24): "sac:0.25:1" learns as SAC does per sample but ran on a slowed host, and SAC at half its
+    widths learns as well per sample at half the cost. With the costs per sample measured side by side,
+    the times are samples x cost, and the pick follows them, not the drift."""
+    import json
+
+    sac = [0.1, 0.2, 0.3, 0.4, 0.4, 0.4]  # level 0.4, held from 75k
+    ref = [0.0, 0.1, 0.2, 0.3, 0.3, 0.3, 0.3]  # level 0.3, held from 75k
+    runs = {
+        "sac": _three(sac, 100),
+        "sac:0.25:1": _three(sac, 200),  # the same learning, its wall-clock twice: a host that slowed
+        "sac:0.25:0.5": _three([0.1, 0.2, 0.35, 0.4, 0.4, 0.4], 150),  # holds 0.4 from 75k too
+        "reference": {0: _evals(ref, 1000)},
+    }
+    path = tmp_path / "costs.json"
+    path.write_text(
+        json.dumps(_costs({"sac": 4.0, "sac:0.25:1": 4.0, "sac:0.25:0.5": 2.0, "reference": 30.0}))
+    )
+    costs = ttr.load_costs([path], list(runs), "myoHandReorient8-v0")
+    assert costs["per_sample_s"]["sac:0.25:0.5"] == pytest.approx(0.002)
+    out = ttr.compare(runs, COL, costs=costs)
+    c = out["candidates"]
+    # as measured, the drifted one takes twice SAC's time and the cheap one 1.5x: the drift decides
+    assert c["sac:0.25:1"]["fraction_of_sac_time"] == pytest.approx(2.0)
+    assert c["sac:0.25:0.5"]["fraction_of_sac_time"] == pytest.approx(1.5)
+    # side by side: samples x cost
+    assert out["sac_level"]["cost_s"] == pytest.approx(75_000 * 0.004)
+    assert c["sac:0.25:1"]["fraction_of_sac_cost"] == pytest.approx(1.0)
+    assert c["sac:0.25:0.5"]["fraction_of_sac_cost"] == pytest.approx(0.5)
+    assert c["sac:0.25:0.5"]["to_sac_level"]["mean_curve"]["cost_s"] == pytest.approx(150.0)
+    pick = out["pick"]
+    assert pick["measure"] == "fraction_of_sac_cost" and pick["candidate"] == "sac:0.25:0.5"
+    assert ttr.compare(runs, COL)["pick"]["measure"] == "fraction_of_sac_time"  # without costs: as before
+    # the reference's level (0.3) at its 75k samples x its cost, against the candidates' samples x theirs
+    assert out["reference_level"]["samples"] == 75_000
+    assert out["reference_level"]["cost_s"] == pytest.approx(75_000 * 0.030)
+    assert c["sac:0.25:0.5"]["fraction_of_reference_cost"] == pytest.approx(50_000 * 0.002 / (75_000 * 0.030))
+    # at equal cost: where the curve that costs least in all ends (the half-width one's 125k x 2 ms = 250 s);
+    # SAC is then at 62.5k samples, so at its 50k evaluation, and the reference at 8k: its step 0
+    eq = {n: c[n]["at_equal_cost"] for n in c}
+    assert all(e["cost_s"] == pytest.approx(250.0) for e in eq.values())
+    assert eq["sac:0.25:0.5"]["samples"] == 125_000 and eq["sac"]["samples"] == 50_000
+    assert eq["sac"]["mean"] == pytest.approx(0.3)
+    assert eq["reference"]["samples"] == 0 and eq["reference"]["mean"] == pytest.approx(0.0)
+    assert out["costs"]["how"].startswith("samples to the level x")
+
+
+def test_costs_of_another_task_candidate_config_or_machine_are_refused(tmp_path):
+    import json
+
+    path = tmp_path / "costs.json"
+    names = ["sac", "sac:0.25:0.5"]
+
+    def load(data):
+        path.write_text(data if isinstance(data, str) else json.dumps(data))
+        return ttr.load_costs([path], names, "myoHandReorient8-v0")
+
+    with pytest.raises(
+        ValueError, match=r"costs.json: no such file; measure them: python benchmarks/learner_cost"
+    ):
+        ttr.load_costs([path], names, "myoHandReorient8-v0")
+    good = _costs({"sac": 4.0, "sac:0.25:0.5": 2.0})
+    assert set(load(good)["per_sample_s"]) == set(names)
+    trained = tmp_path / "trained.json"  # a trained agent's costs beside a fresh one's: their mean
+    trained.write_text(json.dumps(_costs({"sac": 6.0, "sac:0.25:0.5": 2.5})))
+    both = ttr.load_costs([path, trained], names, "myoHandReorient8-v0")
+    assert both["per_sample_s"] == {"sac": pytest.approx(0.005), "sac:0.25:0.5": pytest.approx(0.00225)}
+    assert both["per_file_s"]["sac"] == [pytest.approx(0.004), pytest.approx(0.006)]
+    with pytest.raises(
+        ValueError, match=r"cannot read it as JSON.*measure them: python benchmarks/learner_cost"
+    ):
+        load("{")
+    with pytest.raises(ValueError, match=r"not a benchmarks/learner_cost.py result"):
+        load({"sac": 1})
+    with pytest.raises(ValueError, match="measured on myoLegWalk-v0, the runs on myoHandReorient8-v0"):
+        load({**good, "env": "myoLegWalk-v0"})
+    with pytest.raises(ValueError, match=r"no cost of sac:0.25:0.5"):
+        load({**good, "candidates": {"sac": good["candidates"]["sac"]}})
+    narrow = {**good["candidates"]["sac:0.25:0.5"], "config": ttr.agent_for("sac:0.25:0.25").to_dict()}
+    with pytest.raises(ValueError, match=r"sac:0.25:0.5 was measured with another config"):
+        load({**good, "candidates": {**good["candidates"], "sac:0.25:0.5": narrow}})
+    old = {n: {k: v for k, v in c.items() if k != "config"} for n, c in good["candidates"].items()}
+    with pytest.raises(ValueError, match=r"or before learner_cost.py recorded its config"):
+        load({**good, "candidates": old})
+    # costs measured on another machine than the runs': the pick gives no verdict
+    sac = [0.1, 0.2, 0.3, 0.4, 0.4, 0.4]
+    runs = {"sac": _three(sac, 100), "sac:0.25:0.5": _three(sac, 50)}
+    xeon, epyc = {"cpu": "Intel Xeon", "isa": ["avx2"]}, {"cpu": "AMD EPYC", "isa": ["avx2"]}
+    found = {n: {str(s): [xeon] for s in range(3)} for n in runs}
+    path.write_text(json.dumps(_costs({"sac": 4.0, "sac:0.25:0.5": 2.0}, machine=xeon)))
+    here = ttr.load_costs([path], names, "myoHandReorient8-v0")
+    assert ttr.compare(runs, COL, found=found, costs=here)["pick"]["candidate"] == "sac:0.25:0.5"
+    path.write_text(json.dumps(_costs({"sac": 4.0, "sac:0.25:0.5": 2.0}, machine=epyc)))
+    there = ttr.compare(runs, COL, found=found, costs=ttr.load_costs([path], names, "myoHandReorient8-v0"))
+    assert there["pick"]["candidate"] is None and "different machines" in there["pick"]["why"]
+
+
+def test_costs_where_sac_never_holds_its_level_and_a_reference_without_a_cost(tmp_path):
+    """SAC's cost is then its curve's last step x its cost (as its time is its last point); a --reference
+    whose cost no file has gets no fraction of its cost, said so; a file and runs that record no machine
+    leave the pick as it is; a curve with no evaluation within the equal cost has no level there."""
+    import json
+
+    noisy = [0.12, 0.12, 0.28, 0.31, 0.36, 0.30]  # never twice in a row at its level
+    late = [{**r, "step": str(int(r["step"]) + 50_000)} for r in _evals([0.1, 0.3, 0.36, 0.36, 0.4], 240)]
+    runs = {"sac": _three(noisy, 480), "half": _three([0.12, 0.3, 0.36, 0.36, 0.4, 0.4], 240)}
+    path = tmp_path / "costs.json"
+    path.write_text(json.dumps(_costs({"sac": 4.0, "sac:0.25:0.5": 2.0})))
+    costs = ttr.load_costs([path], ["sac", "sac:0.25:0.5"], "myoHandReorient8-v0", optional=("reference",))
+    assert "reference" not in costs["per_sample_s"]
+    runs = {"sac": runs["sac"], "sac:0.25:0.5": runs["half"]}
+    reference = _evals([0.0, 0.2, 0.3, 0.35, 0.3], 1000)
+    none = {n: {str(k): [] for k in range(3)} for n in runs}  # nothing recorded, in the runs or the file
+    out = ttr.compare(runs, COL, reference, "constructed", found=none, costs=costs)
+    assert out["sac_level"]["cost_s"] == pytest.approx(125_000 * 0.004)  # its curve's last step
+    assert out["candidates"]["sac:0.25:0.5"]["fraction_of_sac_cost"] == pytest.approx(
+        50_000 * 2 / (125_000 * 4)
+    )
+    assert "fraction_of_reference_cost" not in out["candidates"]["sac"]
+    assert "no --costs file has the reference's" in out["reference_level"]["cost_note"]
+    assert out["pick"]["candidate"] == "sac:0.25:0.5" and out["costs"]["machines"] == [ttr.NOT_RECORDED]
+    late_runs = {"sac": runs["sac"], "sac:0.25:0.5": {k: late for k in range(3)}}  # evaluated from 50k on
+    tiny = {**costs, "per_sample_s": {"sac": 0.0001, "sac:0.25:0.5": 0.004}}
+    eq = ttr.compare(late_runs, COL, costs=tiny)["candidates"]["sac:0.25:0.5"]["at_equal_cost"]
+    assert eq["cost_s"] == pytest.approx(12.5) and eq["samples"] is None and eq["mean"] is None
+
+
 def test_runs_and_a_reference_of_one_cpu_model_name_but_other_features_are_other_machines(tmp_path):
     """Two VMs of this project both said "AMD EPYC" (AVX2; AVX512-BF16 at about twice the speed): runs of
     both are two machines to the pick, and a reference of the other one is no side-by-side ratio. A run
@@ -342,3 +483,42 @@ def test_a_measurement_mirrors_each_run_as_it_finishes_and_a_stop_loses_none(tmp
     }
     assert not (copy / "sac" / "seed1").exists()
     assert not any(p.name.startswith("checkpoint") for p in (copy / "sac" / "seed0").iterdir())
+
+
+@pytest.mark.myosuite
+@pytest.mark.slow
+def test_learner_costs_measured_for_real_are_what_the_analysis_takes(tmp_path):
+    """benchmarks/learner_cost.py on myoHandReorient8-v0 (one short round), of fresh agents and of a trained
+    run of this benchmark (--trained), writes what --costs reads: each candidate's config as its runs have
+    it, and a cost per sample from its update and collection times; a run of another config is refused."""
+    import subprocess
+    import sys
+
+    from sar.runconfig import TrainConfig
+
+    runs = tmp_path / "runs"
+    trained = subprocess.run(
+        [sys.executable, str(_PATH), "--out", str(runs), "--algos", "sac:0.25:0.5", "--seeds", "0",
+         "--samples", "600", "--eval-every", "600", "--eval-episodes", "1", "--jobs", "1"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert (runs / "sac_0.25_0.5" / "seed0" / "final" / "model.zip").is_file(), trained.stderr[-2000:]
+
+    def cost(*extra):
+        return subprocess.run(
+            [sys.executable, str(_PATH.parent / "learner_cost.py"), "--algos", "sac:0.25:0.5",
+             "--rounds", "1", "--updates", "2", *extra],
+            capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+
+    fresh, end = tmp_path / "fresh.json", tmp_path / "trained.json"
+    for done in (cost("--out", str(fresh)), cost("--trained", str(runs), "--out", str(end))):
+        assert done.returncode == 0, done.stderr[-2000:]
+    costs = ttr.load_costs([fresh, end], ["sac:0.25:0.5"], "myoHandReorient8-v0")
+    assert all(0 < s < 1 for s in costs["per_file_s"]["sac:0.25:0.5"])
+    assert costs["machines"][0]["cpu"] and all(costs["measured_at"])
+    config = runs / "sac_0.25_0.5" / "seed0" / "config.yaml"
+    old = TrainConfig.load(config)
+    TrainConfig.from_dict({**old.to_dict(), "agent": {**old.agent.to_dict(), "batch_size": 64}}).save(config)
+    refused = cost("--trained", str(runs))
+    assert refused.returncode == 2 and "trained another agent than sac:0.25:0.5 gives now" in refused.stderr
