@@ -589,7 +589,7 @@ def plot(result: dict[str, Any], task: dict[str, Any], path: Path) -> None:
             axes[2].fill_between(cost, c["lo"], c["hi"], color=colour, alpha=0.2)
     xlabels = [
         "samples (thousands)",
-        "training wall-clock (minutes, one pinned core each, one run after another)",
+        "training wall-clock (minutes, one pinned core each)",
         *(["samples x cost per sample measured side by side (minutes)"] if per else []),
     ]
     for ax, xlabel in zip(axes, xlabels, strict=True):
