@@ -175,7 +175,8 @@ def test_the_fast_presets_are_quick_with_the_measured_agent_and_results_tell_the
             assert _match_preset(name, [target(budget, budget.agent)]) == preset
         assert _match_preset(name, [target(quick, candidate_agent("crossq"))]) is None  # no preset's learner
     plans = plan(get_recipe("reorient"), "fast", "sar", [0], tmp_path)
-    assert "300,000 samples with sac [200, 150]" in next(p for p in plans if p.key.name == "sar").describe()
+    described = next(p for p in plans if p.key.name == "sar").describe()
+    assert "300,000 samples with crossq [64, 64] / [256, 256]" in described
     assert candidate_agent("crossq").learner_label() == "crossq"
     assert candidate_agent("crossq:0.25:0.25").learner_label() == "crossq [64, 64] / [256, 256]"
     for bad, says in (("ppo", "unknown candidate 'ppo'"), ("sac:x", "with numbers U and W"),

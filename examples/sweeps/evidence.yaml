@@ -107,23 +107,19 @@ runs:
     seeds: [0]
     methods: [sar, e2e, curr]
     hold: "item 6: the legs transfer runs wait for item 5 to walk at medium (above 1 m on flat ground, docs/results.md)"
-  # 7. issue 19, item 4: does SAR help a faster learner? reorient at the fast preset (quick's samples, SAC at
-  # half the paper's widths, picked by the time-to-result measurement: docs/performance.md), three
-  # seeds, no few-shot transfer; RL+Curr right after play, as in item 3. Last: the campaign's items come
-  # first (added 2026-12-17; ~4.2M samples, ~11 core-hours by the dry run of 2026-12-23, which assumes the
-  # fast agent's updates per second equal SAC's: on the Xeon it trained 1.65x SAC's samples per second).
-  # Held until the 3-seed time-to-result rerun on one machine picks the fast agent (issue 19): without the
-  # hold, --until filled a free core with its play run at the end of a sitting (2026-12-24, stopped at
-  # 94 s and deleted). Delete both hold lines once the fast preset is the rule's pick.
+  # 7. issue 19, item 4: does SAR help a faster learner? reorient at the fast preset (quick's samples,
+  # CrossQ at a quarter of its widths, the pick of the time-to-result measurement of 2026-12-24:
+  # docs/performance.md), three seeds, no few-shot transfer; RL+Curr right after play, as in item 3. Last:
+  # the campaign's items come first (added 2026-12-17; ~4.2M samples). Held until that pick (a hold kept
+  # --until from filling a free core with its play run: 2026-12-24, stopped at 94 s and deleted); released
+  # 2026-12-24 with the pick, before any of its runs.
   - experiment: reorient
     preset: fast
     seeds: [0, 1, 2]
     methods: [curr]
     transfer: false
-    hold: "issue 19: the fast preset is a provisional pick until the 3-seed time-to-result rerun on one machine (docs/performance.md)"
   - experiment: reorient
     preset: fast
     seeds: [0, 1, 2]
     methods: [sar, e2e, curr]
     transfer: false
-    hold: "issue 19: the fast preset is a provisional pick until the 3-seed time-to-result rerun on one machine (docs/performance.md)"

@@ -49,7 +49,7 @@ LOCOMOTION = Recipe(
             why=(
                 "quick's samples and evaluations with the agent picked on the hand (Reorient8, "
                 "docs/performance.md): no learner was raced on the legs, where nothing walks at these "
-                "budgets; measured there is only its cost, 1.36x SAC's samples per second "
+                "budgets; measured there is only its cost, 0.85x SAC's samples per second "
                 "(learner_cost.py --env myoLegWalk-v0), not whether it walks sooner"
             ),
         ),

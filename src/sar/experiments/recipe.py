@@ -94,14 +94,14 @@ def candidate_agent(name: str) -> AgentConfig:
     return agent
 
 
-FAST_CANDIDATE = "sac:0.25:0.5"
-"""The agent of the ``fast`` presets, chosen by hand by the criteria of the rule written before the curves
-(docs/performance.md, "Time to a result per learner"): of the candidates no worse per sample than SAC after
-50k samples, the one that reached the SAC quick default's final Reorient8 success in the least wall-clock.
-Provisional: the rule's own pick gives no verdict (2 seeds of this one on the machine of the ratios, its
-third elsewhere). It is
-SAC at half the paper's widths ([200, 150]) with the quick run settings (4 envs, 0.25 updates per sample):
-1.56x SAC's samples per second on the hand and 1.36x on the legs (fp32 Xeon, ``learner_cost.py``)."""
+FAST_CANDIDATE = "crossq:0.25:0.25"
+"""The agent of the ``fast`` presets: the pick of the rule written before the curves (docs/performance.md,
+"Time to a result per learner"), from the 3-seed measurement of 2026-12-24 on one machine: of the
+candidates no worse per sample than SAC after 50k samples, the one that reached the SAC quick default's
+final Reorient8 success in the least time, measured as samples x cost per sample side by side (0.38 of
+SAC's; the target of 1/3 is not met). It is CrossQ (Bhatt et al. 2024; sb3-contrib) at a quarter of its
+paper's widths ([64, 64] actor, [256, 256] critics) with the quick run settings (4 envs, 0.25 updates per
+sample): 1.25x SAC's cost per sample on the hand and 1.18x on the legs (bf16, ``learner_cost.py``)."""
 FAST_AGENT = candidate_agent(FAST_CANDIDATE)
 
 

@@ -56,10 +56,9 @@ REORIENT = Recipe(
             _QUICK,
             why=(
                 "quick's samples and evaluations with the agent picked by the time-to-result "
-                "measurement on Reorient8 (docs/performance.md; chosen by hand by the rule's criteria, "
-                "provisional until every candidate is rerun on one machine): SAC at half the paper's "
-                "widths, the candidate that "
-                "reached the SAC quick default's final success in the least wall-clock and learned no "
+                "measurement on Reorient8 (docs/performance.md, the rule's pick of 2026-12-24): CrossQ at "
+                "a quarter of its widths, the candidate that reached the SAC quick default's final "
+                "success in the least time (samples x cost per sample side by side) and learned no "
                 "worse per sample after 50k samples. The same samples as quick: the "
                 "curves were measured on Reorient8, not on this recipe's Reorient100 runs, so they do not "
                 "say that fewer would do, and equal samples keep the two presets comparable"
