@@ -46,12 +46,10 @@ ENV = "myoHandReorient8-v0"
 
 
 def _agent(name: str) -> Any:
-    import importlib.util
+    """The AgentConfig a candidate name stands for (benchmarks/time_to_result.py's names)."""
+    from sar.experiments.recipe import candidate_agent
 
-    spec = importlib.util.spec_from_file_location("ttr", Path(__file__).parent / "time_to_result.py")
-    ttr = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ttr)  # type: ignore[union-attr]
-    return ttr.agent_for(name)
+    return candidate_agent(name)
 
 
 def build(name: str, env_id: str = ENV, trained: Path | None = None) -> Any:
@@ -86,12 +84,10 @@ def trained_run(runs: Path, name: str, seed: int) -> Path:
     from sar.runconfig import TrainConfig
 
     run = runs / name.replace(":", "_") / f"seed{seed}"
-    if (run / "config.yaml").is_file():
-        saved, want = TrainConfig.load(run / "config.yaml").agent, _agent(name)
-        if "auto" in (saved.precision.value, want.precision.value):  # as TrainConfig.same_learning does
-            saved = replace(saved, precision=want.precision)
-        if saved != want:
-            raise SarError(f"--trained: {run} trained another agent than {name} gives now (its config.yaml)")
+    if (run / "config.yaml").is_file() and not TrainConfig.load(run / "config.yaml").agent.same_as(
+        _agent(name)
+    ):
+        raise SarError(f"--trained: {run} trained another agent than {name} gives now (its config.yaml)")
     for saved in (run / "final", run / "checkpoint"):
         if (saved / "model.zip").is_file():
             return saved

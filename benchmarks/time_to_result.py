@@ -531,12 +531,9 @@ def with_costs(result: dict[str, Any], costs: dict[str, Any]) -> None:
             reached = s["to_sac_level"]["mean_curve"]
             s["fraction_of_sac_cost"] = reached["cost_s"] / result["sac_level"]["cost_s"] if reached else None
         sac["fraction_of_sac_cost"] = 1.0  # by definition, as its fraction of time
-    if "reference_level" in result and "reference" not in per:
-        result["reference_level"]["cost_note"] = (
-            "no --costs file has the reference's: no fraction of its cost"
-        )
-    if "reference_level" in result and "reference" in per:
-        ref = result["reference_level"]
+    if (ref := result.get("reference_level")) and "reference" not in per:
+        ref["cost_note"] = "no --costs file has the reference's: no fraction of its cost"
+    elif ref:
         ref["cost_s"] = ref["samples"] * per["reference"]
         for s in summary.values():
             reached = s["to_reference_level"]["mean_curve"]

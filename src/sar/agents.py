@@ -203,6 +203,13 @@ class AgentConfig:
         precision, ...) kept, the learner's own settings (``sar.learners.LEARNER_FIELDS``) at its defaults."""
         return replace(self, algo=algo, **dict.fromkeys(LEARNER_FIELDS))
 
+    def same_as(self, other: AgentConfig) -> bool:
+        """Equal, with the precision compared as resolved: 'auto' stands for whatever the other side
+        recorded (a run's config.yaml records the precision 'auto' resolved to)."""
+        if "auto" in (self.precision.value, other.precision.value):
+            return replace(self, precision=other.precision) == other
+        return self == other
+
     def learner_label(self) -> str:
         """The learner's name, with its actor / critic widths where they are not the learner's defaults:
         ``sac``, ``sac [200, 150]``, ``crossq [64, 64] / [256, 256]`` (plans, the presets table)."""

@@ -97,10 +97,7 @@ class TrainConfig:
         be resumed with those changed, and its config.yaml then records the new values. The precision is
         compared as resolved: 'auto' stands for whatever the other side recorded."""
         keep = {k: getattr(other, k) for k in BOOKKEEPING}
-        mine = self
-        if "auto" in (self.agent.precision.value, other.agent.precision.value):
-            mine = replace(self, agent=replace(self.agent, precision=other.agent.precision))
-        return replace(mine, **keep) == other
+        return self.agent.same_as(other.agent) and replace(self, agent=other.agent, **keep) == other
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
