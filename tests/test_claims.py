@@ -16,6 +16,7 @@ from sar.report.claims import (
     Comparison,
     as_markdown,
     claims_table,
+    document,
     evaluate_claim,
     into_document,
     split_superseded,
@@ -216,7 +217,7 @@ def test_docs_results_md_holds_the_table_of_the_committed_results():
     if not (root / "docs/results").is_dir():
         pytest.skip("no docs/results here (an installed package without the repository's docs)")
     experiments = find_experiments(root / "docs/results")
-    table = as_markdown(*split_superseded(claims_table(experiments), experiments)).rstrip()
+    table = document(experiments)
     text = (root / "docs/results.md").read_text(encoding="utf-8")
     assert into_document(text, table, "docs/results.md") == text, (
         "docs/results.md's claims table is stale: run `sar claims docs/results --into docs/results.md`"

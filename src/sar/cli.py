@@ -752,9 +752,10 @@ def claims(
 ) -> None:
     """Print the paper's headline claims, then the ablation claims, against what RESULTS measured, as
     Markdown tables: each with the paper's numbers, ours with 95% intervals, seeds and budget, and a verdict
-    by the rule printed under it (docs/results.md)."""
+    by the rule printed under it (docs/results.md); then each method under two learners at equal budgets
+    (presets such as quick and fast), where RESULTS has both."""
     from sar.files import write_text_atomically
-    from sar.report.claims import as_markdown, claims_table, into_document, split_superseded
+    from sar.report.claims import document, into_document
     from sar.report.collect import find_experiments
 
     if check and into is None:
@@ -762,7 +763,7 @@ def claims(
     if into is not None and not into.is_file():
         raise SarError(f"--into {into}: no such file; give the Markdown file that holds the claims block")
     experiments = find_experiments(results)
-    table = as_markdown(*split_superseded(claims_table(experiments), experiments)).rstrip()
+    table = document(experiments)
     if into is None:
         _echo(table)
         return

@@ -445,6 +445,22 @@ def _format(estimate: Estimate, digits: int) -> str:
     return text + (" over episodes" if estimate.n < 2 else "")
 
 
+def compare(name: str, first: dict[int, list[np.ndarray]], second: dict[int, list[np.ndarray]]) -> Comparison:
+    """``first`` (SAR-RL's per-seed cells) against ``second`` (``name``'s, on the same seeds): with 2+ seeds
+    P(a ``first`` run beats a ``second`` run) with the exact Mann-Whitney p of the per-seed means; with one
+    seed the paired difference over the same episodes."""
+    seeds = sorted(first)
+    per_seed = {s: _mean_over_cells(second[s]) for s in seeds}
+    if len(seeds) < 2:
+        return Comparison(
+            name, _estimate(second), _paired_difference(first[seeds[0]], second[seeds[0]]), per_seed
+        )
+    x = np.array([[_mean_over_cells(first[s])] for s in seeds])
+    y = np.array([[per_seed[s]] for s in seeds])
+    direction = probability_of_improvement(x, y)
+    return Comparison(name, _estimate(second), direction, per_seed, _mann_whitney(x.ravel(), y.ravel()))
+
+
 def _estimate(by_seed: dict[int, list[np.ndarray]]) -> Estimate:
     if len(by_seed) >= 2:
         return bootstrap_mean([_mean_over_cells(c) for _, c in sorted(by_seed.items())])
@@ -505,16 +521,7 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
     comparisons = []
     for baseline, runs in list(found.items())[1:]:
         base = {s: runs[s] for s in seeds}
-        per_seed = {s: _mean_over_cells(base[s]) for s in seeds}
-        p_value = None
-        if len(seeds) >= 2:
-            x = np.array([[_mean_over_cells(sar[s])] for s in seeds])
-            y = np.array([[per_seed[s]] for s in seeds])
-            direction = probability_of_improvement(x, y)
-            p_value = _mann_whitney(x.ravel(), y.ravel())
-        else:
-            direction = _paired_difference(sar[seeds[0]], base[seeds[0]])
-        comparisons.append(Comparison(baseline, _estimate(base), direction, per_seed, p_value))
+        comparisons.append(compare(baseline, sar, base))
     estimate = _estimate(sar)
     name = experiment.root.name  # a copied folder's name (docs/results/reorient-quick-realobjs), or:
     if name in (experiment.preset, experiment.recipe):
@@ -700,6 +707,15 @@ def as_markdown(rows: Sequence[ClaimRow], earlier: Sequence[ClaimRow] = ()) -> s
     if ablation := [c for c in missing if c.group == "ablation"]:
         text += "\n" + _untested_text(ablation, "ablation")
     return text
+
+
+def document(experiments: Sequence[Experiment]) -> str:
+    """What ``sar claims`` prints and writes into a document: :func:`as_markdown` of the rows that stand and
+    the earlier ones, then the learners' table (:mod:`sar.report.learners`) where two folders pair."""
+    from sar.report import learners  # it builds on this module
+
+    text = as_markdown(*split_superseded(claims_table(experiments), experiments))
+    return (text + "\n" + learners.as_markdown(*learners.learner_rows(experiments))).rstrip()
 
 
 def page_rows(rows: Sequence[ClaimRow]) -> list[dict[str, Any]]:

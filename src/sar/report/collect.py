@@ -181,14 +181,14 @@ def _match_preset(recipe: str, runs: list[RunRecord]) -> str | None:
     learner; None when no preset matches."""
     targets = [r for r in runs if r.role == "target" and r.method in ("sar", "curr")]
     steps = {r.config.steps for r in targets}
-    learners = {_learner(r.config.agent) for r in targets}
+    learners = {learner_of(r.config.agent) for r in targets}
     for name, budget in RECIPES[recipe].presets.items():
-        if steps == {budget.train} and learners == {_learner(budget.agent)}:
+        if steps == {budget.train} and learners == {learner_of(budget.agent)}:
             return name
     return None
 
 
-def _learner(agent: AgentConfig) -> tuple[str, tuple[int, ...], tuple[int, ...], int, float]:
+def learner_of(agent: AgentConfig) -> tuple[str, tuple[int, ...], tuple[int, ...], int, float]:
     """What tells two presets of equal budgets apart: the learner, its widths and its run settings
     (``paper-samples`` and ``paper`` share their train samples and differ in envs and updates per sample)."""
     return (

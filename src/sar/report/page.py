@@ -29,6 +29,8 @@ from sar.report.claims import (
 )
 from sar.report.collect import Experiment, find_experiments
 from sar.report.figures import LABELS, Figure, Missing, all_figures, metric_label, seeds_text
+from sar.report.learners import INTRO as LEARNERS_NOTE
+from sar.report.learners import learner_curves, learner_pairs, learner_rows
 from sar.report.summary import table_cells
 from sar.tasks import task_for_env
 
@@ -156,6 +158,9 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
     )
     claims, earlier = split_superseded(claims_table(experiments), experiments)
     missing = untested([*claims, *earlier])
+    learners, waiting = learner_rows(experiments)
+    pairs = learner_pairs(experiments)
+    curves = [learner_curves(pair, out / "learners" / f"curves-{i}.png") for i, pair in enumerate(pairs)]
     text = page.render(
         results=str(results), made=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"), version=__version__,
         commit=commit(mark_changes=False), command=html.unescape(command), experiments=sections,
@@ -165,6 +170,8 @@ def build_report(results: str | Path, out: str | Path, *, command: str = "sar re
         ablation_claims=page_rows(in_group(claims, "ablation")), ablations_note=ABLATIONS,
         ablations_earlier=page_rows(in_group(earlier, "ablation")),
         ablations_untested=[c.text for c in missing if c.group == "ablation"],
+        learner_rows=[r.cells() for r in learners], learners_waiting=waiting, learners_note=LEARNERS_NOTE,
+        learner_figures=[_figure(f, out) for f in curves if f is not None],
     )  # fmt: skip
     path = out / "index.html"
     path.write_text(text)
