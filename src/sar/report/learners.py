@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,9 +80,10 @@ def learner_name(experiment: Experiment) -> str:
 
 
 def _comparable(first: Budget, second: Budget) -> bool:
-    """Equal budgets (samples, evaluations, run settings) with different learners."""
+    """Equal budgets (samples, evaluations, run settings) with different learners: another algorithm or
+    other widths (two presets that differ only in envs or updates per sample are not two learners)."""
     same = dataclasses.replace(second, agent=first.agent, why=first.why) == first
-    return same and learner_of(first.agent) != learner_of(second.agent)
+    return same and learner_of(first.agent)[:3] != learner_of(second.agent)[:3]  # algo or widths, not envs
 
 
 def learner_pairs(experiments: Sequence[Experiment]) -> list[tuple[Experiment, Experiment]]:
@@ -139,8 +141,13 @@ class LearnerRow:
         """The row as text, for the page and for docs/results.md."""
         digits = 2 if "metres" in self.measure else 0 if self.measure.endswith("return") else 3
         c = self.comparison
-        named = "P(better)" if c.direction.n >= 2 else "difference"
-        p = "" if c.p_value is None else f", Mann-Whitney p {c.p_value:.2f}"
+        named = "P(B beats A)" if c.direction.n >= 2 else "B - A"
+        p = "" if c.p_value is None else f", Mann-Whitney p (B above A) {c.p_value:.2f}"
+        direction = (
+            f"{named} {_format(c.direction, 2 if c.direction.n >= 2 else digits)}{p}"
+            if math.isfinite(c.direction.value)
+            else "none: not the same episodes"
+        )
         return {
             "measure": self.measure,
             "method": display(self.method),
@@ -150,7 +157,7 @@ class LearnerRow:
             + _per_seed_text(c.per_seed, digits),
             "second": f"{self.learners[1]} {_format(self.second, digits)}; per seed "
             + _per_seed_text(self.second_per_seed, digits),
-            "direction": f"{named} {_format(c.direction, 2 if c.direction.n >= 2 else digits)}{p}",
+            "direction": direction,
             "verdict": self.verdict,
         }
 
@@ -160,17 +167,24 @@ def _episode_sets(experiment: Experiment, claim: Claim, method: str, seed: int) 
     sets = []
     for role, env in claim.cells:
         run = _run_for(experiment.runs, seed, method, role, env)
-        result = run.evals[env] if run is not None else None
+        result = run.evals.get(env) if run is not None else None
         sets.append((result.seed, len(result.episodes)) if result is not None else (-1, 0))
     return sets
 
 
 def _samples(experiment: Experiment, method: str, seeds: list[int], claim: Claim) -> set[int]:
-    envs = {env for _, env in claim.cells}
+    """The samples of the runs the measure's numbers come from (not, e.g., a few-shot run evaluated on the
+    same env): rows of the envs those runs were trained on, as the claims table counts them."""
+    trained = {
+        run.config.env_id
+        for s in seeds
+        for role, env in claim.cells
+        if (run := _run_for(experiment.runs, s, method, role, env)) is not None
+    }
     return {
         r["samples_total"]
         for r in experiment.rows
-        if r["method"] == method and not r["variant"] and r["seed"] in seeds and r["eval_env"] in envs
+        if r["method"] == method and not r["variant"] and r["seed"] in seeds and r["trained_on"] in trained
     }
 
 
@@ -194,17 +208,21 @@ def compare_method(pair: tuple[Experiment, Experiment], claim: Claim, method: st
     first = {s: found[0][s] for s in seeds}
     second = {s: found[1][s] for s in seeds}
     learners = (learner_name(pair[0]), learner_name(pair[1]))
-    comparison = compare(method, second, first)  # P(a second-learner run beats a first-learner run)
-    if len(seeds) == 2:
-        verdict = "no verdict yet: 2 seeds (the plan needs 3, or 1 marked as one)"
-    elif len(seeds) == 1 and _episode_sets(pair[0], claim, method, seeds[0]) != _episode_sets(
+    unpaired = len(seeds) == 1 and _episode_sets(pair[0], claim, method, seeds[0]) != _episode_sets(
         pair[1], claim, method, seeds[0]
-    ):
+    )
+    if unpaired:  # one seed, and the two sides were not evaluated on the same episodes: nothing to pair
+        nothing = Estimate(math.nan, math.nan, math.nan, 1)
+        (seed,) = seeds
+        comparison = Comparison(method, _estimate(first), nothing, {seed: _mean_over_cells(first[seed])})
         verdict = "no verdict: one seed, evaluated on different episodes, so no paired difference"
     else:
+        comparison = compare(method, second, first)  # P(a B run beats an A run); one seed: B - A
         verdict = {1: f"better with {learners[1]}", -1: f"worse with {learners[1]}", 0: "undecided"}[
             comparison.sign
-        ] + (" (one seed)" if len(seeds) == 1 else "")
+        ] + ("; one seed" if len(seeds) == 1 else "")
+    if len(seeds) == 2:
+        verdict = "no verdict yet: 2 seeds (the plan needs 3, or 1 marked as one)"
     left_out = {
         learners[i]: sorted(set(found[i]) - set(seeds)) for i in range(2) if set(found[i]) - set(seeds)
     }
@@ -226,23 +244,22 @@ def compare_method(pair: tuple[Experiment, Experiment], claim: Claim, method: st
 
 
 def learner_rows(experiments: Sequence[Experiment]) -> tuple[list[LearnerRow], list[str]]:
-    """Every method on every measure of every pair of :func:`learner_pairs`, and, as text per pair, the
-    methods with a measure not compared yet (no finished, evaluated common seed)."""
+    """Every method on every measure of every pair of :func:`learner_pairs`, and, as text per pair and
+    method, the measures not compared yet (no finished, evaluated common seed)."""
     rows, waiting = [], []
     for pair in learner_pairs(experiments):
-        methods: list[str] = []  # in the claims' order: SAR-RL, then the baselines
-        missing: set[str] = set()
-        for claim in measures(pair[0].recipe or ""):
+        recipe_measures = measures(pair[0].recipe or "")
+        missing: dict[str, list[str]] = {}  # in the claims' order: SAR-RL, then the baselines
+        for claim in recipe_measures:
             for method in ("sar", *claim.baselines):
-                methods += [] if method in methods else [method]
                 row = compare_method(pair, claim, method)
                 if row is not None:
                     rows.append(row)
-                else:
-                    missing.add(method)
-        if missing:
-            names = ", ".join(display(m) for m in methods if m in missing)
-            waiting.append(f"{' vs '.join(e.root.name for e in pair)}: {names}")
+                missing.setdefault(method, []).extend([] if row else [measure_name(claim)])
+        for method, names in missing.items():
+            if names:
+                which = "every measure" if len(names) == len(recipe_measures) else "; ".join(names)
+                waiting.append(f"{' vs '.join(e.root.name for e in pair)}: {display(method)} on {which}")
     return rows, waiting
 
 
@@ -283,19 +300,21 @@ def learner_curves(pair: tuple[Experiment, Experiment], path: Path) -> Figure | 
     shown = "evaluations during training" if on_evals else "training episodes"
     caption = (
         f"Learning curves on {env} of {names} ({shown}), finished runs only: mean over seeds, band: 95% "
-        "bootstrap interval (2+ seeds). Equal samples, not equal compute."
+        "bootstrap interval (2+ seeds). SAR-RL and RL+Curr start after their play run's samples. Equal "
+        "samples, not equal compute."
     )
     return Figure(f"learners-{names}", f"Two learners, {env}", save_figure(fig, path), caption)
 
 
 INTRO = (
     "The learners (campaign item 7, planned in docs/results.md before its numbers): each method trained "
-    "with two learners at equal budgets (two presets of one recipe that differ only in the agent), compared "
-    "on the same seeds and evaluation episodes. P(better): the probability that a run of the second learner "
-    "beats a run of the first (rliable, 95% interval), with the exact one-sided Mann-Whitney p of the "
-    "per-seed means; better with / undecided / worse with by that interval lying above, around or below "
-    "0.5; no verdict with 2 seeds; one seed: the paired difference over the same episodes. Equal samples, "
-    "not equal compute. Whether SAR helps the second learner is that folder's rows in the claims table."
+    "with learner A (the paper's SAC where a side has it) and learner B at equal budgets (two presets of "
+    "one recipe that differ only in the agent), compared on the same seeds and evaluation episodes. P(B "
+    "beats A): the probability that a run with B beats a run with A (rliable, 95% interval), with the "
+    "exact one-sided Mann-Whitney p of B's per-seed means above A's. Verdict: better with B / undecided /"
+    " worse with B as that interval lies above 0.5, contains it, or lies below it; no verdict with 2 "
+    "seeds; with one seed, the paired difference B - A over the same episodes, against 0. Equal samples, "
+    "not equal compute. Whether SAR helps learner B is B's folder's rows in the claims table."
 )
 
 
@@ -320,6 +339,6 @@ def as_markdown(rows: Sequence[LearnerRow], waiting: Sequence[str]) -> str:
     if waiting:
         text += (
             "\nNot compared yet (no finished, evaluated runs of the method on a common seed in both "
-            "folders): " + "; ".join(waiting) + ".\n"
+            "folders):\n\n" + "".join(f"- {w}\n" for w in waiting)
         )
     return text
