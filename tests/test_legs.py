@@ -19,7 +19,8 @@ def test_the_target_velocity_keeps_its_speed_and_turns_45_degrees():
 
 
 def _moved_straight_ahead(env_id: str, metres: float) -> float:
-    """Distance scored for the body carried ``metres`` along +y (myoLegWalk-v0's forward axis)."""
+    """Distance scored for the body carried ``metres`` along world -y, the way myoLegWalk-v0's model faces
+    and its velocity reward asks it to go (tests/test_distances.py)."""
     from sar.envs import make_env
     from sar.evaluate import _com_xy, walked_distance
 
@@ -27,7 +28,7 @@ def _moved_straight_ahead(env_id: str, metres: float) -> float:
     env.reset(seed=0)
     base = env.unwrapped
     start = _com_xy(env)
-    base.data.qpos[1] += metres  # the root free joint's y: the whole body moves, nothing else changes
+    base.data.qpos[1] -= metres  # the root free joint's y: the whole body moves, nothing else changes
     mujoco.mj_forward(base.model, base.data)
     distance = walked_distance(env, start)
     env.close()
@@ -71,8 +72,8 @@ def test_an_episode_that_breaks_the_simulation_keeps_what_it_walked_and_gets_no_
     zeros = np.zeros(env.action_space.shape[0])
     steps = {"n": 0}
 
-    def act(_obs):  # no activation: the body sags backwards (and falls at step 21); before that, an
-        steps["n"] += 1  # unphysical jump MuJoCo does not flag, then a blow-up it does
+    def act(_obs):  # no activation: the body sags (and falls at step 21); before that, an unphysical
+        steps["n"] += 1  # jump MuJoCo does not flag, then a blow-up it does
         if steps["n"] == 11:
             env.unwrapped.data.qpos[1] -= 1e5
         if steps["n"] == 13:
@@ -87,6 +88,7 @@ def test_an_episode_that_breaks_the_simulation_keeps_what_it_walked_and_gets_no_
     for _ in range(10):
         env.step(zeros)
     walked = walked_distance(env, start)
-    assert walked < 0 and record.distance == walked  # what it walked before the jump, not 0, not -1e5
-    assert result.values("distance")[0] == walked  # backwards: breaking the simulation scores no better
+    assert walked != 0 and record.distance == walked  # what it walked before the jump, not 0, not 1e5
+    # no credit for distance: 0 m, or what it walked if that was backwards (never more than walking back)
+    assert result.values("distance")[0] == min(0.0, walked)
     env.close()

@@ -82,6 +82,11 @@ class Evaluator:
     ) -> None:
         self.config, self.agent, self.clock, self.run_dir = config, agent, clock, run_dir
         self.make_env = make_env
+        from sar import distances
+
+        distances.check_run(run_dir, config.env_id)  # never new distances after ones measured before the fix
+        if distances.is_walking(config.env_id):
+            distances.mark(run_dir)
         rows = read_table(run_dir / "evals.csv")
         self.last = int(rows[-1]["step"]) if rows else -1
         metric = task_for_env(config.env_id).metric

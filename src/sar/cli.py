@@ -785,6 +785,35 @@ def claims(
     _echo(f"{into}: claims table {'updated' if changed else 'already current'}")
 
 
+@app.command("fix-distances")
+def fix_distances(
+    results: Annotated[Path, typer.Argument(help="results folder (the --out of `sar run`, or docs/results)")],
+    check: Annotated[
+        bool, typer.Option(help="write nothing; list what needs fixing and exit 1 if anything does")
+    ] = False,
+) -> None:
+    """Fix walking distances measured before 2026-12-24, once: they counted walking forward as negative
+    (MyoSuite's velocity is minus the world's, sar.distances). Negates them exactly in eval JSONs, walking
+    runs' evals.csv and the experiments' summary tables, and marks what it fixed; a second run changes
+    nothing."""
+    from sar.distances import fix
+
+    found = fix(results, dry_run=check)
+    for label, paths in (
+        ("eval JSON", found.evals),
+        ("evals.csv of", found.tables),
+        ("summary", found.summaries),
+    ):
+        for path in paths:
+            _echo(f"{'needs fixing' if check else 'fixed'}: {label} {path}")
+    if found.emptied:
+        _echo(f"{found.emptied} evals.csv means counted an unstable episode and cannot be undone: emptied")
+    if not found.changed:
+        _echo(f"{results}: every walking distance is measured as today; nothing to fix")
+    elif check:
+        raise SystemExit(1)
+
+
 def _eval_exported(path: Path, envs: list[str] | None, episodes: int, seed: int) -> None:
     from sar.evaluate import evaluate
     from sar.export import load_policy

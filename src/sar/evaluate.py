@@ -175,6 +175,8 @@ class EvalResult:
         }
         if self.scored is not None:
             data["scored"] = self.scored
+        if self.metric == Metric.DISTANCE:
+            data["distance_version"] = DISTANCE_VERSION
         return data
 
     def save(self, path: str | Path) -> Path:
@@ -185,7 +187,15 @@ class EvalResult:
 
     @classmethod
     def load(cls, path: str | Path) -> EvalResult:
+        """Read a saved result; one of walking distances measured before :data:`DISTANCE_VERSION` is
+        refused, with the command that fixes it."""
         data = json.loads(Path(path).read_text())
+        if data.get("metric") == Metric.DISTANCE and data.get("distance_version", 1) < DISTANCE_VERSION:
+            raise SarError(
+                f"{path}: its walking distances were measured before the fix of 2026-12-24 (they count "
+                "walking forward as negative); run `sar fix-distances RESULTS` once on the results folder "
+                "that holds it"
+            )
         return cls(
             env_id=data["env_id"],
             metric=data["metric"],
@@ -203,11 +213,22 @@ def episode_seed(seed: int, index: int) -> int:
     return int(child.generate_state(1, np.uint32)[0])
 
 
+DISTANCE_VERSION = 2
+"""How walking distances are measured: 2 (since 2026-12-24) along the world direction the env's velocity
+reward asks for, so that walking forward counts as positive. Files without it (version 1) measured along
++target, the negative of that (:mod:`sar.distances` fixes them: ``sar fix-distances RESULTS``)."""
+
+
 def _walk_direction(env: gym.Env) -> np.ndarray:
+    """The unit vector, in the world's ground plane, along which the env's velocity reward asks the centre
+    of mass to move. MyoSuite's walking envs score their ``_get_com_velocity``, the mass-weighted
+    ``-cvel[3:5]``: minus the world-frame velocity (the root joint moved at +1 m/s along world y reads -1
+    there; tests/test_distances.py pins it). Their target (``target_x_vel``, ``target_y_vel``) = (0, 1.2)
+    therefore asks for world -y, which is the way the model faces (its toes ahead of its heels)."""
     base = env.unwrapped
-    direction = np.array([getattr(base, "target_x_vel", 0.0), getattr(base, "target_y_vel", 1.0)], float)
-    norm = np.linalg.norm(direction)
-    return direction / norm if norm > 0 else np.array([0.0, 1.0])
+    target = np.array([getattr(base, "target_x_vel", 0.0), getattr(base, "target_y_vel", 1.0)], float)
+    norm = np.linalg.norm(target)
+    return -target / norm if norm > 0 else np.array([0.0, -1.0])
 
 
 def _solved(info: dict[str, Any]) -> bool:
@@ -216,7 +237,8 @@ def _solved(info: dict[str, Any]) -> bool:
 
 def walked_distance(env: gym.Env, start: np.ndarray) -> float:
     """Metres the whole-body centre of mass moved from ``start`` (its ground-plane position at the reset)
-    along the env's target direction (``target_x_vel``, ``target_y_vel``; +y for myoLegWalk-v0)."""
+    along the direction the env's velocity reward asks for (:func:`_walk_direction`; world -y, forward,
+    for myoLegWalk-v0): walking forward is positive."""
     return float((_com_xy(env) - start) @ _walk_direction(env))
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sar.distances import check_run
 from sar.errors import SarError
 from sar.evaluate import EvalResult
 from sar.experiments import RECIPES
@@ -154,6 +155,7 @@ def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
         if d.is_dir()
     }
     done = (path / "done.json").is_file()
+    check_run(path, config.env_id)  # a curve of distances measured before the fix is refused, with the fix
     curve, shares = read_table(path / "evals.csv"), read_table(path / CONTRIBUTIONS)
     metrics = read_table(path / "metrics.csv")
     return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares, metrics)

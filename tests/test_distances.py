@@ -1,0 +1,163 @@
+"""Walking distances (sar.evaluate, sar.distances): measured along the way the velocity reward asks the body
+to go, which is the way it faces; files measured before that fix are refused where read and fixed once."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sar.distances import MARKER, check_run, fix, is_marked
+from sar.errors import SarError
+from sar.evaluate import EvalResult
+
+COMMITTED = Path(__file__).parent.parent / "docs" / "results" / "locomotion-quick"
+
+
+@pytest.mark.core
+@pytest.mark.myosuite
+def test_myosuites_velocity_is_minus_the_worlds_and_the_model_faces_the_way_its_reward_asks():
+    """Pins MyoSuite's convention: if it ever changes, the walking direction must change with it."""
+    import mujoco
+
+    from sar.envs import make_env
+    from sar.evaluate import _walk_direction
+
+    env = make_env("myoLegWalk-v0")
+    env.reset(seed=0)
+    base = env.unwrapped
+    model, data = base.model, base.data
+    along = _walk_direction(env)
+    assert along == pytest.approx([0.0, -1.0])
+    # the planted left foot's toes lie ahead of its heel, and the pelvis's anterior (local x) axis points,
+    # along the direction walked_distance counts as forward
+    foot = (data.body("toes_l").xpos - data.body("calcn_l").xpos)[:2]
+    assert foot @ along > 0.1
+    assert data.body("pelvis").xmat.reshape(3, 3)[:2, 0] @ along > 0.99
+    # the root joint moving at +1 m/s along world y reads -1 in the velocity the reward scores
+    data.qvel[:] = 0
+    data.qvel[1] = 1.0
+    mujoco.mj_forward(model, data)
+    assert base._get_com_velocity() == pytest.approx([0.0, -1.0], abs=1e-9)
+    # so the reward's target (0, 1.2) is met by moving along `along`
+    data.qvel[:2] = 1.2 * along
+    mujoco.mj_forward(model, data)
+    assert base._get_com_velocity() == pytest.approx([base.target_x_vel, base.target_y_vel], abs=1e-9)
+    env.close()
+
+
+def _old_copy(tmp: Path) -> Path:
+    """The committed legs results as a version before the fix wrote them: every distance negated, no
+    ``distance_version``, no marker; one evals.csv row given an unstable episode."""
+    if not COMMITTED.is_dir():
+        pytest.skip("docs/results/ not in this checkout")
+    old = tmp / "locomotion-quick"
+    shutil.copytree(COMMITTED, old)
+    for path in old.rglob("eval/*.json"):
+        data = json.loads(path.read_text())
+        data.pop("distance_version")
+        for episode in data["episodes"]:
+            episode["distance"] = -episode["distance"]
+        path.write_text(json.dumps(data))
+    for path in old.rglob("evals.csv"):
+        (path.parent / MARKER).unlink()
+        rows = list(csv.DictReader(path.open(newline="")))
+        for row in rows:
+            row["eval/distance_m"] = repr(-float(row["eval/distance_m"]))
+        if path.parent.name == "e2e":
+            rows[-1]["eval/unstable_episodes"] = "1"
+        with path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    return old
+
+
+@pytest.mark.core
+def test_old_distances_are_refused_where_read_and_fixed_once(tmp_path):
+    from typer.testing import CliRunner
+
+    from sar.cli import app
+
+    old = _old_copy(tmp_path)
+    walk = old / "seed0" / "sar" / "eval" / "myoLegWalk-v0.json"
+    with pytest.raises(SarError, match="sar fix-distances"):
+        EvalResult.load(walk)
+    with pytest.raises(SarError, match=r"evals\.csv: its walking distances were measured before"):
+        check_run(old / "seed0" / "play", "myoLegWalk-v0")
+    claims = subprocess.run(
+        [sys.executable, "-m", "sar.cli", "claims", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert claims.returncode == 2 and claims.stderr.startswith("sar: error: ")  # one line, no traceback
+    assert "sar fix-distances RESULTS" in claims.stderr and len(claims.stderr.splitlines()) == 1
+    check = CliRunner().invoke(app, ["fix-distances", str(tmp_path), "--check"])
+    assert check.exit_code == 1 and check.output.count("needs fixing") == 6 + 4 + 1  # nothing written
+    assert not is_marked(old / "seed0" / "play")
+
+    done = fix(tmp_path)
+    assert (len(done.evals), len(done.tables), len(done.summaries), done.emptied) == (6, 4, 0, 1)
+    for path in COMMITTED.rglob("eval/*.json"):  # the committed files again, exactly
+        fixed = EvalResult.load(old / path.relative_to(COMMITTED))
+        assert fixed.to_json() == EvalResult.load(path).to_json()
+    for path in COMMITTED.rglob("evals.csv"):
+        ours = list(csv.DictReader((old / path.relative_to(COMMITTED)).open(newline="")))
+        theirs = list(csv.DictReader(path.open(newline="")))
+        assert is_marked(old / path.relative_to(COMMITTED).parent)
+        if path.parent.name == "e2e":  # a mean that counted an unstable episode as min(0, d): emptied
+            assert ours[-1]["eval/distance_m"] == "" and ours[:-1] == theirs[:-1]
+        else:
+            assert [float(r["eval/distance_m"]) for r in ours] == [
+                float(r["eval/distance_m"]) for r in theirs
+            ]
+    assert fix(tmp_path).changed is False  # once
+    assert CliRunner().invoke(app, ["claims", str(tmp_path)]).exit_code == 0
+
+
+@pytest.mark.core
+def test_a_summary_of_old_distances_is_rewritten_from_the_fixed_evaluations(tmp_path):
+    old = _old_copy(tmp_path)
+    summary = old / "summary.csv"
+    rows = list(csv.DictReader(summary.open(newline="")))
+    for row in rows:  # as the sweep wrote it before the fix
+        row["distance_m"] = row["distance_m_stable"] = repr(-float(row["distance_m"]))
+    with summary.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    done = fix(tmp_path)
+    assert done.summaries == [summary]
+    fixed = list(csv.DictReader(summary.open(newline="")))
+    committed = list(csv.DictReader((COMMITTED / "summary.csv").open(newline="")))
+    assert [float(r["distance_m"]) for r in fixed] == [float(r["distance_m"]) for r in committed]
+    assert np.all([float(r["distance_m"]) > 0 for r in fixed])  # item 1's policies all moved forward
+
+
+@pytest.mark.core
+def test_a_new_walking_runs_folder_is_marked_and_an_old_one_refused_on_resume(tmp_path):
+    from sar.callbacks import Evaluator
+    from sar.runconfig import Method, TrainConfig
+
+    config = TrainConfig("myoLegWalk-v0", 100, Method.E2E, eval_every=50)
+    (tmp_path / "new").mkdir()  # as a run makes it before its evaluator
+    Evaluator(tmp_path / "new", config, None, None, lambda: None)  # type: ignore[arg-type]
+    assert is_marked(tmp_path / "new")
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "evals.csv").write_text("step,eval/distance_m\r\n0,-0.5\r\n")
+    with pytest.raises(SarError, match="sar fix-distances"):
+        Evaluator(old, config, None, None, lambda: None)  # type: ignore[arg-type]
+    hand = tmp_path / "hand"  # not a walking env: no distances, no marker, nothing refused
+    hand.mkdir()
+    (hand / "evals.csv").write_text("step,eval/success_any\r\n0,0.1\r\n")
+    reorient = TrainConfig("myoHandReorient8-v0", 100, Method.E2E, eval_every=50)
+    Evaluator(hand, reorient, None, None, lambda: None)  # type: ignore[arg-type]
+    assert not is_marked(hand)
