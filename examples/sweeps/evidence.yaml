@@ -123,3 +123,18 @@ runs:
     seeds: [0, 1, 2]
     methods: [sar, e2e, curr]
     transfer: false
+  # 5b. item 5's rule read again after the walking direction was corrected on 2026-12-24 (docs/results.md,
+  # "The walking direction, corrected"): at quick, SAR-RL (1.49 m) and RL+Curr (1.97 m) walk a mean above
+  # 1 m on flat ground, so seeds 1 and 2 run as item 1 (1.25M samples per seed; 3.1 core-hours for both by
+  # the dry run of 2026-12-24 on the AVX512-BF16 AMD EPYC). Last: item 7 was released first and is the nearer finish. RL+Curr right after play,
+  # as in item 2 (added 2026-12-24, before any of their runs).
+  - experiment: locomotion
+    preset: quick
+    seeds: [1, 2]
+    methods: [curr]
+    transfer: false
+  - experiment: locomotion
+    preset: quick
+    seeds: [1, 2]
+    methods: [sar, e2e, curr]
+    transfer: false

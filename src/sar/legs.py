@@ -2,11 +2,13 @@
 
 Paper, Sec. "SAR enables robust locomotion": SAR is transferred to "a directionality change environment
 (i.e., a diagonal walk)". ``sarLegWalkDiagonal-v0`` is myoLegWalk-v0 made from MyoSuite's own entry point
-and registered kwargs, with only its target velocity turned by 45 degrees from the forward axis (+y)
-towards +x, at the same speed (1.2 m/s): ``target_x_vel = target_y_vel = 1.2 / sqrt(2)``. The rest of the
-task (the body's reference orientation, the fall rule, the reward weights, 1000 steps) is myoLegWalk-v0's,
-so the body keeps facing forward and the velocity reward asks it to move diagonally. Distance is measured
-along the target direction, as for every walking task (:func:`sar.evaluate.walked_distance`).
+and registered kwargs, with only its target velocity turned by 45 degrees from the forward axis towards +x,
+at the same speed (1.2 m/s): ``target_x_vel = target_y_vel = 1.2 / sqrt(2)``. Forward is +y of MyoSuite's
+velocity, which is minus the world's, so the body faces world -y (:func:`sar.evaluate._walk_direction`).
+The rest of the task (the body's reference orientation, the fall rule, the reward weights, 1000 steps) is
+myoLegWalk-v0's, so the body keeps facing forward and the velocity reward asks it to move diagonally.
+Distance is measured along the target direction, as for every walking task
+(:func:`sar.evaluate.walked_distance`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ from typing import Any
 DIAGONAL_ENV_ID = "sarLegWalkDiagonal-v0"
 BASE_ENV_ID = "myoLegWalk-v0"
 ANGLE_DEG = 45.0
-"""Angle between the diagonal walk's target velocity and myoLegWalk-v0's (+y, forward)."""
+"""Angle between the diagonal walk's target velocity and myoLegWalk-v0's (+y in MyoSuite's velocity:
+forward)."""
 
 
 def target_velocity(speed: float, angle_deg: float = ANGLE_DEG) -> tuple[float, float]:
