@@ -616,10 +616,14 @@ def analyse(
 ) -> dict[str, Any]:
     """:func:`compare` on the runs' evals.csv files as they are on disk (checked first), with ``costs``
     (:func:`load_costs`) if given."""
+    from sar.distances import check_table
     from sar.errors import SarError
     from sar.files import read_table
 
     evals: dict[str, dict[int, list[dict[str, str]]]] = {}
+    if column == "eval/distance_m":  # refused if measured before the walking direction's fix
+        for run in [*runs.values(), *([reference] if reference else [])]:
+            check_table(run / "evals.csv")
     for (name, seed), run in runs.items():
         rows = checked(read_table(run / "evals.csv"), column, str(run / "evals.csv"))
         if rows:

@@ -82,11 +82,9 @@ class Evaluator:
     ) -> None:
         self.config, self.agent, self.clock, self.run_dir = config, agent, clock, run_dir
         self.make_env = make_env
-        from sar import distances
+        from sar.distances import check_run
 
-        distances.check_run(run_dir, config.env_id)  # never new distances after ones measured before the fix
-        if distances.is_walking(config.env_id):
-            distances.mark(run_dir)
+        check_run(run_dir, config.env_id)  # never new distances after ones measured before the fix
         rows = read_table(run_dir / "evals.csv")
         self.last = int(rows[-1]["step"]) if rows else -1
         metric = task_for_env(config.env_id).metric
@@ -100,7 +98,8 @@ class Evaluator:
         due = self.last < 0 or step // every > self.last // every  # at 0 and on each multiple of `every`
         if not (due or (final and step > self.last)):
             return
-        from sar.evaluate import evaluate
+        from sar.distances import VERSION_COLUMN
+        from sar.evaluate import DISTANCE_VERSION, evaluate
 
         if self.env is None:
             self.env = self.make_env()
@@ -118,7 +117,10 @@ class Evaluator:
         if wrapper is not None:
             self._write_usage(step, wrapper.take_usage())
         summary = result.summary()
-        self.writer.writerow({"step": step, "time/train_s": round(self.clock.training(), 2), **summary})
+        self.writer.writerow({
+            "step": step, "time/train_s": round(self.clock.training(), 2), **summary,
+            VERSION_COLUMN: DISTANCE_VERSION,  # how this row's distances are measured (sar.distances)
+        })  # fmt: skip
         self.file.flush()
         if tb is not None:
             for key in ("eval/success_any", "eval/success_final", "eval/return", "eval/distance_m"):

@@ -794,23 +794,22 @@ def fix_distances(
 ) -> None:
     """Fix walking distances measured before 2026-12-24, once: they counted walking forward as negative
     (MyoSuite's velocity is minus the world's, sar.distances). Negates them exactly in eval JSONs, walking
-    runs' evals.csv and the experiments' summary tables, and marks what it fixed; a second run changes
-    nothing."""
+    runs' evals.csv rows and the experiments' summary tables, and labels what it fixed; a second run
+    changes nothing. Exits 1 when something could not be checked (listed on stderr), or with --check when
+    something needs fixing."""
     from sar.distances import fix
 
     found = fix(results, dry_run=check)
-    for label, paths in (
-        ("eval JSON", found.evals),
-        ("evals.csv of", found.tables),
-        ("summary", found.summaries),
-    ):
+    for label, paths in (("eval JSON", found.evals), ("table", found.tables), ("summary", found.summaries)):
         for path in paths:
             _echo(f"{'needs fixing' if check else 'fixed'}: {label} {path}")
     if found.emptied:
         _echo(f"{found.emptied} evals.csv means counted an unstable episode and cannot be undone: emptied")
-    if not found.changed:
+    for why in found.skipped:
+        typer.echo(f"not checked: {why}", err=True)
+    if not found.changed and not found.skipped:
         _echo(f"{results}: every walking distance is measured as today; nothing to fix")
-    elif check:
+    if (check and found.changed) or found.skipped:
         raise SystemExit(1)
 
 

@@ -3,8 +3,9 @@
 Paper, Sec. "SAR enables robust locomotion": SAR is transferred to "a directionality change environment
 (i.e., a diagonal walk)". ``sarLegWalkDiagonal-v0`` is myoLegWalk-v0 made from MyoSuite's own entry point
 and registered kwargs, with only its target velocity turned by 45 degrees from the forward axis towards +x,
-at the same speed (1.2 m/s): ``target_x_vel = target_y_vel = 1.2 / sqrt(2)``. Forward is +y of MyoSuite's
-velocity, which is minus the world's, so the body faces world -y (:func:`sar.evaluate._walk_direction`).
+at the same speed (1.2 m/s): ``target_x_vel = target_y_vel = 1.2 / sqrt(2)``. Those axes are MyoSuite's
+velocity's, which is minus the world's (:func:`sar.evaluate._walk_direction`): the body faces world -y and
+the diagonal is forward and to the model's right, along world (-1, -1) / sqrt(2).
 The rest of the task (the body's reference orientation, the fall rule, the reward weights, 1000 steps) is
 myoLegWalk-v0's, so the body keeps facing forward and the velocity reward asks it to move diagonally.
 Distance is measured along the target direction, as for every walking task

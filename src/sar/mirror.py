@@ -27,7 +27,6 @@ from sar.lifeline import alive
 KEEP = (
     "config.yaml", "metrics.csv", "evals.csv", "contributions.csv", "done.json", "fit.json", "synergies.npz",
     "activations.npz", "basis.json", "summary*.csv", "experiment.json", "eval/*.json", "sessions.jsonl",
-    "distance.json",
 )  # fmt: skip
 
 

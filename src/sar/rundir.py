@@ -49,7 +49,9 @@ EVAL_COLUMNS = (
     "eval/distance_m",
     "eval/episodes",
     "eval/unstable_episodes",
+    "eval/distance_version",
 )
+"""``eval/distance_version``: how the row's distances were measured (:data:`sar.distances.VERSION_COLUMN`)."""
 CONTRIBUTIONS = "contributions.csv"
 """SAR-RL runs with evaluations during training: per evaluation, each synergy's share of mean |a_N|."""
 TABLES = ("metrics.csv", "evals.csv", CONTRIBUTIONS)

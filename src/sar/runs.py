@@ -99,6 +99,8 @@ class Run:
             return False
         try:
             scored = EvalResult.load(result_path).scored
+        except SarError:
+            raise  # a result measured as no longer (walking distances before 2026-12-24): the fix is named
         except (ValueError, KeyError, TypeError):
             return False
         return scored_matches(scored, self.path, which)
