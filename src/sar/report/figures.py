@@ -78,7 +78,7 @@ def metric_label(metric: Metric, source: str) -> tuple[str, str]:
     if metric.is_success:  # training episodes record success at any step only
         return (f"{source}/success_any", "success rate (solved at any step)")
     if metric is Metric.DISTANCE and source == "eval":
-        return ("eval/distance_m", "distance walked (m)")
+        return ("eval/distance_m", "distance walked forward (m)")
     return (f"{source}/return", "episode return")
 
 
