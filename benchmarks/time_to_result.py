@@ -620,21 +620,19 @@ def analyse(
     from sar.errors import SarError
     from sar.files import read_table
 
+    def table(run: Path) -> list[dict[str, str]]:
+        rows = read_table(run / "evals.csv")
+        if column == "eval/distance_m":  # refused if measured before the walking direction's fix
+            check_table(run / "evals.csv", rows)
+        return checked(rows, column, str(run / "evals.csv"))
+
     evals: dict[str, dict[int, list[dict[str, str]]]] = {}
-    if column == "eval/distance_m":  # refused if measured before the walking direction's fix
-        for run in [*runs.values(), *([reference] if reference else [])]:
-            check_table(run / "evals.csv")
     for (name, seed), run in runs.items():
-        rows = checked(read_table(run / "evals.csv"), column, str(run / "evals.csv"))
-        if rows:
+        if rows := table(run):
             evals.setdefault(name, {})[seed] = rows
     if not evals:
         raise SarError("no run has evaluations yet; run the same command again")
-    ref = (
-        checked(read_table(reference / "evals.csv"), column, str(reference / "evals.csv"))
-        if reference
-        else None
-    )
+    ref = table(reference) if reference else None
     found = machine_records(runs)
     result = compare(evals, column, ref, str(reference) if reference else None, found, costs)
     if "reference_level" in result:  # from --reference, else from the reference candidate's own run

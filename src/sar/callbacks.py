@@ -84,8 +84,8 @@ class Evaluator:
         self.make_env = make_env
         from sar.distances import check_run
 
-        check_run(run_dir, config.env_id)  # never new distances after ones measured before the fix
         rows = read_table(run_dir / "evals.csv")
+        check_run(run_dir, config.env_id, rows)  # never new distances after ones measured before the fix
         self.last = int(rows[-1]["step"]) if rows else -1
         metric = task_for_env(config.env_id).metric
         self.key = f"eval/{metric.column}"

@@ -18,7 +18,6 @@ Records from before the fix are refused where they are read, with this fix named
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ from typing import Any
 
 from sar.errors import SarError
 from sar.evaluate import DISTANCE_VERSION, EpisodeRecord, EvalResult
-from sar.files import read_table, walk_results, write_text_atomically
+from sar.files import read_table, walk_results, write_table
 from sar.tasks import Metric, task_for_env
 
 VERSION_COLUMN = "eval/distance_version"
@@ -53,13 +52,14 @@ def row_is_current(row: dict[str, Any]) -> bool:
         return False
 
 
-def check_table(path: Path) -> None:
-    """Refuse a table of walking evaluations (``evals.csv``) with a row measured before the fix.
+def check_table(path: Path, rows: list[dict[str, str]] | None = None) -> None:
+    """Refuse a table of walking evaluations (``evals.csv``; its ``rows`` if already read) with a row
+    measured before the fix.
 
     Raises:
         SarError: naming the file, the row and the fix.
     """
-    for i, row in enumerate(read_table(Path(path)), start=2):
+    for i, row in enumerate(read_table(Path(path)) if rows is None else rows, start=2):
         if not row_is_current(row):
             raise SarError(
                 f"{path}: its walking distances were measured before the fix of 2026-12-24 (they count "
@@ -67,10 +67,11 @@ def check_table(path: Path) -> None:
             )
 
 
-def check_run(run_dir: Path, env_id: str) -> None:
-    """:func:`check_table` on the ``evals.csv`` of a run of ``env_id``, if that is a walking env."""
+def check_run(run_dir: Path, env_id: str, rows: list[dict[str, str]] | None = None) -> None:
+    """:func:`check_table` on the ``evals.csv`` of a run of ``env_id`` (its ``rows`` if already read), if
+    that is a walking env."""
     if is_walking(env_id):
-        check_table(Path(run_dir) / "evals.csv")
+        check_table(Path(run_dir) / "evals.csv", rows)
 
 
 @dataclass
@@ -114,17 +115,20 @@ def _negated(value: str | None) -> str:
     return "" if value in ("", None) else repr(-float(value) + 0.0)  # + 0.0: no "-0.0"
 
 
-def _fixed_table(path: Path, legacy: bool) -> tuple[str, int, int]:
-    """``evals.csv`` with every row not measured as today fixed: (text, rows fixed, means emptied). In a
-    folder of :data:`LEGACY_MARKER` the rows are measured as today and only gain their label."""
+def _header_and_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
     with path.open(newline="") as f:
         reader = csv.DictReader(f)
-        header, rows = list(reader.fieldnames or []), list(reader)
-    fixed = emptied = 0
+        return list(reader.fieldnames or []), list(reader)
+
+
+def _fix_table(path: Path, legacy: bool) -> int:
+    """Rewrite ``evals.csv`` with every row not measured as today fixed; the means emptied. In a folder
+    of :data:`LEGACY_MARKER` the rows are measured as today and only gain their label."""
+    header, rows = _header_and_rows(path)
+    emptied = 0
     for row in rows:
         if row_is_current(row):
             continue
-        fixed += 1
         if not legacy:
             unstable = float(row.get("eval/unstable_episodes") or 0) > 0
             for column in COLUMNS:
@@ -135,13 +139,8 @@ def _fixed_table(path: Path, legacy: bool) -> tuple[str, int, int]:
                 else:
                     row[column] = _negated(row[column])
         row[VERSION_COLUMN] = str(DISTANCE_VERSION)
-    text = io.StringIO(newline="")
-    writer = csv.DictWriter(
-        text, fieldnames=[*header, *([] if VERSION_COLUMN in header else [VERSION_COLUMN])]
-    )
-    writer.writeheader()
-    writer.writerows(rows)
-    return text.getvalue(), fixed, emptied
+    write_table(path, [*header, *([] if VERSION_COLUMN in header else [VERSION_COLUMN])], rows)
+    return emptied
 
 
 def _run_env(run_dir: Path) -> str:
@@ -197,9 +196,7 @@ def _fix_run(run_dir: Path, done: Fixed, *, dry_run: bool) -> None:
     if any(not row_is_current(r) for r in read_table(run_dir / "evals.csv")):
         done.tables.append(run_dir / "evals.csv")
         if not dry_run:
-            text, _, emptied = _fixed_table(run_dir / "evals.csv", legacy)
-            write_text_atomically(run_dir / "evals.csv", text)
-            done.emptied += emptied
+            done.emptied += _fix_table(run_dir / "evals.csv", legacy)
     if legacy and not dry_run:
         (run_dir / LEGACY_MARKER).unlink()  # after the rows carry their label: a cut-off fix resumes
 
@@ -236,9 +233,7 @@ def _fix_summaries(root: Path, done: Fixed, *, dry_run: bool, pending: bool) -> 
         done.skipped.append(f"{root}: its summary tables were not checked: {exc}")
         return
     for path in paths:
-        with path.open(newline="") as f:
-            reader = csv.DictReader(f)
-            header, table = list(reader.fieldnames or []), list(reader)
+        header, table = _header_and_rows(path)
         changed = False
         for row in table:
             if not is_walking(row["eval_env"]):
@@ -254,8 +249,4 @@ def _fix_summaries(root: Path, done: Fixed, *, dry_run: bool, pending: bool) -> 
         if changed:
             done.summaries.append(path)
             if not dry_run:
-                text = io.StringIO(newline="")
-                writer = csv.DictWriter(text, fieldnames=header)
-                writer.writeheader()
-                writer.writerows(table)
-                write_text_atomically(path, text.getvalue())
+                write_table(path, header, table)

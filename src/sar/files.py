@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import csv
 import fnmatch
+import io
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -27,6 +28,15 @@ def write_bytes_atomically(path: Path, data: bytes) -> Path:
     tmp.write_bytes(data)
     os.replace(tmp, path)
     return path
+
+
+def write_table(path: Path, fieldnames: Sequence[str], rows: Iterable[dict[str, Any]]) -> Path:
+    """A CSV table written whole (a reader such as :mod:`sar.mirror` never sees half of it)."""
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=list(fieldnames))
+    writer.writeheader()
+    writer.writerows(rows)
+    return write_text_atomically(path, text.getvalue())
 
 
 def write_json_atomically(path: Path, data: Any, indent: int | None = None) -> Path:

@@ -155,8 +155,8 @@ def _read_run(path: Path, seed_dir: Path, play_steps: int) -> RunRecord:
         if d.is_dir()
     }
     done = (path / "done.json").is_file()
-    check_run(path, config.env_id)  # a curve of distances measured before the fix is refused, with the fix
     curve, shares = read_table(path / "evals.csv"), read_table(path / CONTRIBUTIONS)
+    check_run(path, config.env_id, curve)  # a curve of distances measured before the fix is refused
     metrics = read_table(path / "metrics.csv")
     return RunRecord(path, config, role, before, curve, evals, done, posthoc, shares, metrics)
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -11,7 +9,7 @@ from typing import Any
 
 from sar.evaluate import EvalResult
 from sar.experiments.phases import EvalPhase, Phase, TrainPhase
-from sar.files import write_text_atomically
+from sar.files import write_table
 from sar.runconfig import Method, TrainConfig
 from sar.tasks import task_for_env
 
@@ -165,11 +163,7 @@ def variant_of(run_dir: Path) -> str:
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     """The table, written whole (a reader such as :mod:`sar.mirror` never sees half of it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = io.StringIO(newline="")
-    writer = csv.DictWriter(text, fieldnames=COLUMNS)
-    writer.writeheader()
-    writer.writerows(rows)
-    return write_text_atomically(path, text.getvalue())
+    return write_table(path, COLUMNS, rows)
 
 
 def table_cells(
