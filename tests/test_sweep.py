@@ -274,6 +274,39 @@ def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
     assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)  # this CPU's 120, not the mean with 60
 
 
+def test_the_estimate_takes_the_speed_of_runs_with_the_same_learner(tmp_path):
+    """evidence.yaml's ``fast`` runs (CrossQ at a quarter of its widths) on the env of the SAC ``quick``
+    runs: each is estimated at its own learner's measured speed, not at the mean of the env's runs."""
+    from dataclasses import replace
+
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    runs = [{**entry, "preset": "quick"}, {**entry, "preset": "fast"}]
+    sweep = Sweep.of(parse_spec({"seeds": [0, 1], "runs": runs}, out=tmp_path))
+    train = {sweep.label(p): p for p in sweep.phases if isinstance(p, TrainPhase)}
+    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
+    for label, speed in (("reorient/quick/seed0/e2e", 120), ("reorient/fast/seed0/e2e", 80)):
+        phase = train[label]
+        run = Path(phase.run_dir)
+        run.mkdir(parents=True)
+        start = phase.config.agent.learning_starts
+        rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
+        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
+    speeds, _ = sweep.speeds()
+    for label, speed in (("reorient/quick/seed1/e2e", 120), ("reorient/fast/seed1/e2e", 80)):
+        phase = train[label]
+        assert sweep.seconds_left(phase, speeds) == pytest.approx(phase.steps / speed, rel=1e-3)
+    # a learner no run has measured yet: its env's runs, all learners together (the mean of 120 and 80)
+    fast = train["reorient/fast/seed1/e2e"]
+    agent = replace(fast.config.agent, n_critics=5)
+    other = replace(fast, config=replace(fast.config, agent=agent), run_dir=tmp_path / "other")
+    assert sweep.seconds_left(other, speeds) == pytest.approx(other.steps / 100, rel=1e-3)
+    # an env no run has measured (the legs' terrains before their runs): its learner's runs on any env
+    elsewhere = replace(
+        fast, config=replace(fast.config, env_id="myoHandReorientID-v0"), run_dir=tmp_path / "id"
+    )
+    assert sweep.seconds_left(elsewhere, speeds) == pytest.approx(elsewhere.steps / 80, rel=1e-3)
+
+
 def test_a_run_set_to_train_again_counts_from_zero_whatever_its_old_table_says(tmp_path):
     """A results folder seeded from the exports, with a play run's done.json deleted to train it again (its
     weights are gone): its metrics.csv runs to the end, and it starts over."""

@@ -128,7 +128,8 @@ def _measured_sps(phase: TrainPhase) -> float | None:
 
 
 Speeds = tuple[dict[str, list[float]], str]
-"""Updates per second by env (``""``: all of them) and where they came from (:meth:`Sweep.speeds`)."""
+"""Updates per second by env, by env and learner (``_learner_key``), by learner (``_cost_key``) and in all
+(``""``), and where they came from (:meth:`Sweep.speeds`)."""
 
 
 @dataclass
@@ -187,25 +188,30 @@ class Sweep:
         ``quick``'s 0.25). Runs whose every session (``sessions.jsonl``, :mod:`sar.provenance`) ran on this
         machine's kind of CPU (:func:`sar.provenance.same_kind`: model, features, family) are preferred when
         there are any: a campaign resumed on a new machine has runs of the old one, whose speed can be half
-        or twice this one's. Under the key ``""``: all of them."""
+        or twice this one's. Also by env and learner (:func:`_learner_key`), which an estimate takes first,
+        and by learner on any env (:func:`_cost_key`). Under the key ``""``: all of them."""
         this = machine()
         here = cpu_kind(this)
-        measured: dict[str, list[float]] = {}  # updates per second, by env
-        measured_here: dict[str, list[float]] = {}
+        runs: list[tuple[TrainPhase, float]] = []  # updates per second of each measured run
+        runs_here: list[tuple[TrainPhase, float]] = []
         for phase in self.phases:
             if isinstance(phase, TrainPhase):
                 sps = _measured_sps(phase)
                 if sps:
-                    ups = sps * _updates_per_sample(phase)
-                    measured.setdefault(phase.config.env_id, []).append(ups)
+                    runs.append((phase, sps * _updates_per_sample(phase)))
                     sessions = read_sessions(phase.run_dir)
                     if sessions and all(same_kind(s.get("machine", {}), this) for s in sessions):
-                        measured_here.setdefault(phase.config.env_id, []).append(ups)
-        elsewhere = sum(len(v) for v in measured.values())
-        if measured_here:
-            measured = measured_here
-        everything = [v for values in measured.values() for v in values]
-        if measured_here:
+                        runs_here.append(runs[-1])
+        elsewhere = len(runs)
+        if runs_here:
+            runs = runs_here
+        measured: dict[str, list[float]] = {}  # by env, by env and learner, by learner
+        for phase, ups in runs:
+            measured.setdefault(phase.config.env_id, []).append(ups)
+            measured.setdefault(_learner_key(phase), []).append(ups)
+            measured.setdefault(_cost_key(phase), []).append(ups)
+        everything = [ups for _, ups in runs]
+        if runs_here:
             source = (
                 f"speeds on a core of their own, measured by {len(everything)} of its runs on this CPU "
                 f"({here})"
@@ -432,9 +438,28 @@ class Sweep:
         return list(groups)
 
 
+def _cost_key(phase: TrainPhase) -> str:
+    """What sets an update's cost, on any env: the learner, its widths, batch, critics, actor delay and
+    precision. Updates per second do not carry over between learners: CrossQ at a quarter of its widths
+    costs 1.3x SAC's update on the hand (docs/performance.md, "Learners"); estimated at the SAC runs'
+    speed, a ``fast`` run of 300k samples was given 22 min on a core of its own, its learner's runs say
+    28 (docs/sweeps.md)."""
+    a = phase.config.agent
+    cost = (a.algo, a.net_arch, a.critic_arch, a.batch_size, a.n_critics, a.policy_delay, a.precision)
+    return "learner " + " ".join(str(x) for x in cost)
+
+
+def _learner_key(phase: TrainPhase) -> str:
+    """Its env and its learner (:func:`_cost_key`)."""
+    return f"{phase.config.env_id} {_cost_key(phase)}"
+
+
 def _seconds_per_sample(phase: TrainPhase, speeds: dict[str, list[float]]) -> float:
-    """A training sample's seconds on a core of its own at ``speeds`` (its env's, else all of them)."""
-    ups = speeds.get(phase.config.env_id) or speeds[""]
+    """A training sample's seconds on a core of its own at ``speeds``: its env's runs with its learner
+    (:func:`_learner_key`), else its env's, else its learner's on any env (the legs' terrains before any
+    of their runs), else all of them."""
+    keys = (_learner_key(phase), phase.config.env_id, _cost_key(phase))
+    ups = next((speeds[k] for k in keys if speeds.get(k)), speeds[""])
     return _updates_per_sample(phase) / (sum(ups) / len(ups))
 
 
