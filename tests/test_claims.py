@@ -162,7 +162,7 @@ def test_an_ablation_claim_compares_the_shipped_sar_rl_with_its_changed_runs_in_
     runs[2] = dataclasses.replace(runs[2], done=False)  # seed 0's decoding run
     row = evaluate_claim(decoding, Experiment(tmp_path / "quick", "reorient", "quick", runs=runs[:-2]))
     assert row is not None and row.seeds == [1]
-    assert "SAR-RL with the reference's decoding has no finished, evaluated seed 0, 2" in row.verdict
+    assert "SAR-RL with the reference's decoding has no finished, evaluated seeds 0, 2" in row.verdict
 
 
 def test_the_ablation_claims_name_runs_the_ablation_recipes_write(tmp_path):
@@ -318,7 +318,7 @@ def test_a_seed_some_method_lacks_is_left_out_of_the_whole_row_and_named(tmp_pat
     runs.append(_run(tmp_path, 0, "e2e", [i < 10 for i in range(100)]))  # RL-E2E: seed 0 only, so far
     row = _row(tmp_path, HEADLINE, runs)
     assert row.seeds == [0] and row.sar.n == 1 and all(len(c.per_seed) == 1 for c in row.comparisons)
-    assert "(one seed)" in row.verdict and "RL-E2E has no finished, evaluated seed 1, 2" in row.verdict
+    assert "(one seed)" in row.verdict and "RL-E2E has no finished, evaluated seeds 1, 2" in row.verdict
 
 
 def test_a_baseline_still_training_holds_the_row_back(tmp_path):

@@ -434,6 +434,11 @@ class ClaimRow:
         }
 
 
+def seed_list_text(seeds: Sequence[int]) -> str:
+    """``seed 2`` / ``seeds 1, 2``: the seeds a verdict names as left out."""
+    return ("seed " if len(seeds) == 1 else "seeds ") + ", ".join(map(str, seeds))
+
+
 def _per_seed_text(per_seed: dict[int, float], digits: int) -> str:
     """Per-seed means in seed order, as every row lists them (SAR-RL's, and each baseline's with 2+ seeds)."""
     return ", ".join(f"{v:.{digits}f}" for _, v in sorted(per_seed.items()))
@@ -550,7 +555,7 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
     left_out = {display(m): sorted(everyone - set(v)) for m, v in found.items()}
     if any(left_out.values()):
         judged += "; left out of the row, as some method lacks them: " + ", ".join(
-            f"{name} has no finished, evaluated seed {', '.join(map(str, gone))}"
+            f"{name} has no finished, evaluated {seed_list_text(gone)}"
             for name, gone in left_out.items()
             if gone
         )

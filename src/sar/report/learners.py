@@ -41,6 +41,7 @@ from sar.report.claims import (
     _runs,
     compare,
     display,
+    seed_list_text,
 )
 from sar.report.collect import Experiment, learner_of
 from sar.report.figures import (
@@ -228,7 +229,7 @@ def compare_method(pair: tuple[Experiment, Experiment], claim: Claim, method: st
     }
     if left_out:
         verdict += "; left out, as the other side lacks them: " + ", ".join(
-            f"{name}'s seed {', '.join(map(str, gone))}" for name, gone in left_out.items()
+            f"{name}'s {seed_list_text(gone)}" for name, gone in left_out.items()
         )
     return LearnerRow(
         measure_name(claim),
