@@ -48,9 +48,10 @@ LOCOMOTION = Recipe(
             _QUICK,
             why=(
                 "quick's samples and evaluations with the agent picked on the hand (Reorient8, "
-                "docs/performance.md): no learner was raced on the legs, where nothing walks at these "
-                "budgets; measured there is only its cost, 0.85x SAC's samples per second "
-                "(learner_cost.py --env myoLegWalk-v0), not whether it walks sooner"
+                "docs/performance.md): no learner was raced on the legs, where every policy falls within "
+                "75-171 steps at these budgets (campaign item 1); measured there is only its cost, "
+                "0.85x SAC's samples per second (learner_cost.py --env myoLegWalk-v0), not whether it "
+                "walks sooner"
             ),
         ),
         "medium": Budget(
