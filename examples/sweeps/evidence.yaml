@@ -66,6 +66,24 @@ runs:
     preset: quick
     seeds: [0, 1, 2]
     methods: [sar, e2e, curr]
+  # 7. issue 19, item 4: does SAR help a faster learner? reorient at the fast preset (quick's samples,
+  # CrossQ at a quarter of its widths, the pick of the time-to-result measurement of 2026-12-24:
+  # docs/performance.md), three seeds, no few-shot transfer; RL+Curr right after play, as in item 3. Added
+  # last on 2026-12-17 (~4.2M samples); moved here on 2026-12-25, before items 3 and 5's remaining runs
+  # (the same runs, in another order): its 7 runs left (3.5 core-hours) finish issue 19 in one sitting,
+  # while item 3's and 5's runs need about two hours each and span sittings anyway. Held until that pick
+  # (a hold kept --until from filling a free core with its play run: 2026-12-24, stopped at 94 s and
+  # deleted); released 2026-12-24 with the pick, before any of its runs.
+  - experiment: reorient
+    preset: fast
+    seeds: [0, 1, 2]
+    methods: [curr]
+    transfer: false
+  - experiment: reorient
+    preset: fast
+    seeds: [0, 1, 2]
+    methods: [sar, e2e, curr]
+    transfer: false
   # 3. the paper's sample budgets with the quick agent (a quarter of the paper's updates per sample);
   # RL+Curr right after play, as in item 2
   - experiment: reorient
@@ -89,7 +107,8 @@ runs:
     preset: quick
     seeds: [0, 1, 2]
     phi: [0.0, 1.0]
-  # 5. no method walked at quick (item 1: -0.97 to -1.97 m on flat ground, docs/results.md), so seed 0 at
+  # 5. read on 2026-12-23 as "no method walked at quick" (item 1's distances then had the wrong sign; with
+  # it corrected, 0.97 to 1.97 m forward before falling, docs/results.md; see 5b), so seed 0 at
   # the medium budget (16 envs x 0.25 updates per sample, play and train 1.5M, RL-E2E 3M): ~20 core-hours
   - experiment: locomotion
     preset: medium
@@ -107,27 +126,11 @@ runs:
     seeds: [0]
     methods: [sar, e2e, curr]
     hold: "item 6: the legs transfer runs wait for item 5 to walk at medium (above 1 m on flat ground, docs/results.md)"
-  # 7. issue 19, item 4: does SAR help a faster learner? reorient at the fast preset (quick's samples,
-  # CrossQ at a quarter of its widths, the pick of the time-to-result measurement of 2026-12-24:
-  # docs/performance.md), three seeds, no few-shot transfer; RL+Curr right after play, as in item 3. Last:
-  # the campaign's items come first (added 2026-12-17; ~4.2M samples). Held until that pick (a hold kept
-  # --until from filling a free core with its play run: 2026-12-24, stopped at 94 s and deleted); released
-  # 2026-12-24 with the pick, before any of its runs.
-  - experiment: reorient
-    preset: fast
-    seeds: [0, 1, 2]
-    methods: [curr]
-    transfer: false
-  - experiment: reorient
-    preset: fast
-    seeds: [0, 1, 2]
-    methods: [sar, e2e, curr]
-    transfer: false
   # 5b. item 5's rule read again after the walking direction was corrected on 2026-12-24 (docs/results.md,
   # "The walking direction, corrected"): at quick, SAR-RL (1.49 m) and RL+Curr (1.97 m) walk a mean above
   # 1 m on flat ground, so seeds 1 and 2 run as item 1 (1.25M samples per seed; 3.1 core-hours for both by
-  # the dry run of 2026-12-24 on the AVX512-BF16 AMD EPYC). Last: item 7 was released first and is the nearer finish. RL+Curr right after play,
-  # as in item 2 (added 2026-12-24, before any of their runs).
+  # the dry run of 2026-12-24 on the AVX512-BF16 AMD EPYC). Last: item 7 was released first and is the nearer finish. RL+Curr
+  # right after play, as in item 2 (added 2026-12-24, before any of their runs).
   - experiment: locomotion
     preset: quick
     seeds: [1, 2]
