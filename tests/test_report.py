@@ -108,6 +108,10 @@ def test_report_has_the_figures_table_configs_and_missing_pieces(quick_report):
     assert "<b>Not tested yet</b>: SAR-RL at phi 0.66 beats SAR-RL at phi 0 (no SAR)" in html[ablations:]
     assert "<th>SAR-RL changed in one thing [95% CI]</th>" not in html  # no ablation row: no table of them
     assert html.count("<details>") == 3 + 4 + 5 + 3 + 5 and "sar train --config" in html  # one per run
+    # each run's precision as its config.yaml records it: reorient-quick's fp32; the humanoid's say 'auto',
+    # written before the resolved precision was recorded
+    assert "RL-E2E, seed 0, 550,000 samples, fp32, finished" in html
+    assert "play, seed 0, 100,000 samples, precision not recorded, finished" in html
     assert "Ablation: SAR-RL trained at each phi" in html and "Rollout videos" in html  # missing, listed
     assert "sar run reorient-phi --preset quick --seeds 0" in html
     for name in ("curves-sarHandReorientRealObjs-v0", "transfer", "contributions"):  # the real-object run

@@ -98,15 +98,20 @@ def _videos(e: Experiment, out: Path, index: int) -> list[dict[str, str]]:
     return videos
 
 
+def _precision_text(precision: Any) -> str:
+    """The precision a run trained in, as its config.yaml records it. ``auto`` there is a run made before
+    the resolved precision was recorded: the page says so rather than guess which one the machine chose."""
+    return "precision not recorded" if str(precision) == "auto" else str(precision)
+
+
 def _run_summary(run: Any) -> str:
     state = "finished" if run.done else "not finished"
     evals = ", ".join(f"{task_for_env(k).name} {v.headline():.3f}" for k, v in run.evals.items())
     sessions = read_sessions(run.path)  # runs made before sessions were recorded have none: said nothing
     made = f"; {describe(sessions)}" if sessions else ""
     return (
-        f"{LABELS.get(run.method, run.method)}, seed {run.seed}, {run.config.steps:,} samples, {state}"
-        + (f"; {evals}" if evals else "")
-        + made
+        f"{LABELS.get(run.method, run.method)}, seed {run.seed}, {run.config.steps:,} samples, "
+        f"{_precision_text(run.config.agent.precision)}, {state}" + (f"; {evals}" if evals else "") + made
     )
 
 
