@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
+from sar.agents import Precision
 from sar.cli import app
 from sar.evaluate import EpisodeRecord, EvalResult
 from sar.report.claims import CLAIMS
@@ -71,6 +73,11 @@ def test_three_seeds_where_every_crossq_run_wins_are_better_with_crossq(tmp_path
         "per seed 0.300, 0.250, 0.350" in cells["second"]
         and "Mann-Whitney p (B above A) 0.05" in cells["direction"]
     )
+    assert row.precisions == "fp32 vs fp32" and cells["precision"] == "precision fp32 vs fp32"
+    # a side whose runs trained in another precision, or in two: the row names them
+    bf16 = replace(fast.runs[0].config, agent=replace(fast.runs[0].config.agent, precision=Precision.BF16))
+    mixed = replace(fast, runs=[replace(fast.runs[0], config=bf16), *fast.runs[1:]])
+    assert compare_method((quick, mixed), FINAL, "sar").precisions == "fp32 vs bf16+fp32"
     # the other way round, CrossQ losing every pair, is worse; a tie of every run is undecided
     assert compare_method((fast, quick), FINAL, "sar").verdict == "worse with SAC (quick)"
     same = compare_method((quick, _folder(tmp_path / "same", "fast", {0: 10, 1: 12, 2: 8})), FINAL, "sar")
@@ -148,7 +155,9 @@ def test_sar_claims_and_the_report_page_show_the_learners_table(two_learners, tm
     # every row counts the runs its numbers come from (550k from the start of play), not the few-shot runs
     # on the real objects that SAC's folder has and CrossQ's lacks
     rows = [line for line in text.splitlines() if "| sac vs crossq:" in line]
-    assert len(rows) == 3 * 5 and all("sac vs crossq: 550,000 samples (seeds 0, 1, 2)" in r for r in rows)
+    assert len(rows) == 3 * 5 and all(
+        "sac vs crossq: 550,000 samples (seeds 0, 1, 2); precision fp32 vs fp32" in r for r in rows
+    )
     from sar.report.page import build_report
 
     page = build_report(two_learners, tmp_path / "page").read_text()

@@ -126,6 +126,9 @@ class LearnerRow:
     method: str
     folders: str
     """Both folders, with the samples."""
+    precisions: str
+    """Each side's precisions (:func:`_precisions`), ``fp32 vs bf16``: where they differ, the row compares
+    learner and precision together (docs/results.md, campaign item 7)."""
     learners: tuple[str, str]
     seeds: list[int]
     comparison: Comparison
@@ -154,6 +157,7 @@ class LearnerRow:
             "method": display(self.method),
             "folders": self.folders,
             "seeds": ("seed " if len(self.seeds) == 1 else "seeds ") + ", ".join(map(str, self.seeds)),
+            "precision": "precision " + self.precisions,
             "first": f"{self.learners[0]} {_format(self.first, digits)}; per seed "
             + _per_seed_text(c.per_seed, digits),
             "second": f"{self.learners[1]} {_format(self.second, digits)}; per seed "
@@ -187,6 +191,18 @@ def _samples(experiment: Experiment, method: str, seeds: list[int], claim: Claim
         for r in experiment.rows
         if r["method"] == method and not r["variant"] and r["seed"] in seeds and r["trained_on"] in trained
     }
+
+
+def _precisions(experiment: Experiment, method: str, seeds: list[int], claim: Claim) -> str:
+    """The precisions the measure's runs trained in, as their config.yaml records them, e.g. ``bf16+fp32``
+    (``not recorded``: a run made before the resolved precision was recorded, whose config says ``auto``)."""
+    found = {
+        "not recorded" if str(run.config.agent.precision) == "auto" else str(run.config.agent.precision)
+        for s in seeds
+        for role, env in claim.cells
+        if (run := _run_for(experiment.runs, s, method, role, env)) is not None
+    }
+    return "+".join(sorted(found)) or "?"
 
 
 def _folders(pair: tuple[Experiment, Experiment], method: str, seeds: list[int], claim: Claim) -> str:
@@ -235,6 +251,7 @@ def compare_method(pair: tuple[Experiment, Experiment], claim: Claim, method: st
         measure_name(claim),
         method,
         _folders(pair, method, seeds, claim),
+        " vs ".join(_precisions(e, method, seeds, claim) for e in pair),
         learners,
         seeds,
         comparison,
@@ -315,7 +332,9 @@ INTRO = (
     "exact one-sided Mann-Whitney p of B's per-seed means above A's. Verdict: better with B / undecided /"
     " worse with B as that interval lies above 0.5, contains it, or lies below it; no verdict with 2 "
     "seeds; with one seed, the paired difference B - A over the same episodes, against 0. Equal samples, "
-    "not equal compute. Whether SAR helps learner B is B's folder's rows in the claims table."
+    "not equal compute. The folders column names each side's precision (bf16, fp32): where they differ, "
+    "a row compares learner and precision together. Whether SAR helps learner B is B's folder's rows in "
+    "the claims table."
 )
 
 
@@ -333,8 +352,8 @@ def as_markdown(rows: Sequence[LearnerRow], waiting: Sequence[str]) -> str:
         for row in rows:
             c = row.cells()
             lines.append(
-                f"| {c['measure']} | {c['method']} | {c['folders']} ({c['seeds']}) | {c['first']} "
-                f"| {c['second']} | {c['direction']} | {c['verdict']} |"
+                f"| {c['measure']} | {c['method']} | {c['folders']} ({c['seeds']}); {c['precision']} "
+                f"| {c['first']} | {c['second']} | {c['direction']} | {c['verdict']} |"
             )
         text += "\n" + "\n".join(lines) + "\n"
     if waiting:
