@@ -423,3 +423,22 @@ def test_a_run_copied_into_another_seeds_folder_is_refused(tmp_path):
     shutil.copytree(tmp_path / "loc/seed0/e2e", tmp_path / "loc/seed1/e2e")
     with pytest.raises(SarError, match=r"config\.yaml says seed 0 but the run is under seed1/"):
         find_experiments(tmp_path)
+
+
+def test_a_row_names_the_precision_of_its_runs_and_each_methods_where_they_differ(tmp_path):
+    from dataclasses import replace
+
+    from sar.agents import Precision
+
+    def trained_in(run: RunRecord, precision: str) -> RunRecord:
+        return replace(run, config=replace(run.config, agent=replace(run.config.agent, precision=precision)))
+
+    runs = [_run(tmp_path, s, m, [i < 30 for i in range(100)]) for s in range(3) for m in ("sar", "e2e")]
+    row = _row(tmp_path, HEADLINE, runs)
+    assert row.cells()["precision"] == "precision fp32"  # the default AgentConfig's
+    # SAR-RL's seed 2 in bf16, RL-E2E all in bf16; a run from before the record says 'auto'
+    mixed = [trained_in(r, Precision.BF16) if r.method == "e2e" or r.seed == 2 else r for r in runs]
+    assert _row(tmp_path, HEADLINE, mixed).precisions == "precision SAR-RL bf16+fp32, RL-E2E bf16"
+    unknown = [trained_in(r, Precision.AUTO) for r in runs]
+    assert _row(tmp_path, HEADLINE, unknown).precisions == "precision not recorded"
+    assert "(seeds 0, 1, 2); precision not recorded |" in as_markdown([_row(tmp_path, HEADLINE, unknown)])

@@ -411,6 +411,8 @@ class ClaimRow:
     verdict: str
     folder: str = ""
     """The experiment folder's resolved path, to which another folder's ``superseded_by`` may point."""
+    precisions: str = ""
+    """The precisions the row's runs trained in (:func:`precisions_text`), ``precision bf16``."""
 
     def cells(self) -> dict[str, str]:
         """The row as text, for the page and for docs/results.md."""
@@ -431,7 +433,32 @@ class ClaimRow:
             "sar": f"{_format(self.sar, digits)}; per seed {_per_seed_text(self.sar_per_seed, digits)}",
             "baselines": against,
             "verdict": self.verdict,
+            "precision": self.precisions,
         }
+
+
+def run_precisions(experiment: Experiment, claim: Claim, method: str, seeds: Sequence[int]) -> set[str]:
+    """The precisions ``method``'s runs on the claim's cells trained in, as their config.yaml records them
+    (``not recorded``: a run made before the resolved precision was recorded, whose config says ``auto``).
+    bf16 and fp32 have not been shown to train alike per sample (docs/performance.md), so rows say which."""
+    return {
+        "not recorded" if str(run.config.agent.precision) == "auto" else str(run.config.agent.precision)
+        for s in seeds
+        for role, env in claim.cells
+        if (run := _run_for(experiment.runs, s, method, role, env)) is not None
+    }
+
+
+def precisions_text(
+    experiment: Experiment, claim: Claim, methods: Sequence[str], seeds: Sequence[int]
+) -> str:
+    """``precision bf16`` when every method's runs share one, else each method's:
+    ``precision SAR-RL bf16+fp32, RL-E2E bf16``."""
+    per = {m: run_precisions(experiment, claim, m, seeds) for m in methods}
+    every = set().union(*per.values())
+    if len(every) == 1:
+        return "precision " + next(iter(every))
+    return "precision " + ", ".join(f"{display(m)} {'+'.join(sorted(p)) or '?'}" for m, p in per.items())
 
 
 def seed_list_text(seeds: Sequence[int]) -> str:
@@ -561,8 +588,17 @@ def evaluate_claim(claim: Claim, experiment: Experiment) -> ClaimRow | None:
         )
     if _repeated_episodes(experiment, claim, ["sar", *[c.baseline for c in comparisons]], seeds):
         judged += "; each evaluation was one episode repeated (identical resets), so its interval is a point"
+    methods = ["sar", *[c.baseline for c in comparisons]]
     return ClaimRow(
-        claim, name, seeds, estimate, per_seed, comparisons, judged, str(experiment.root.resolve())
+        claim,
+        name,
+        seeds,
+        estimate,
+        per_seed,
+        comparisons,
+        judged,
+        str(experiment.root.resolve()),
+        precisions_text(experiment, claim, methods, seeds),
     )
 
 
@@ -652,6 +688,10 @@ HEADERS = {
 }
 
 
+def _then(text: str) -> str:
+    return f"; {text}" if text else ""
+
+
 def _markdown_table(rows: Sequence[ClaimRow], group: str = "headline") -> str:
     sar, against = HEADERS[group]
     head = f"| claim | paper | ours: folder, budget (seeds) | {sar} | {against} | verdict |"
@@ -659,8 +699,8 @@ def _markdown_table(rows: Sequence[ClaimRow], group: str = "headline") -> str:
     for row in rows:
         c = row.cells()
         lines.append(
-            f"| {c['claim']} | {c['paper']} | {c['experiment']} ({c['seeds']}) | {c['sar']} "
-            f"| {c['baselines']} | {c['verdict']} |"
+            f"| {c['claim']} | {c['paper']} | {c['experiment']} ({c['seeds']}){_then(c['precision'])} "
+            f"| {c['sar']} | {c['baselines']} | {c['verdict']} |"
         )
     return "\n".join(lines)
 

@@ -41,6 +41,7 @@ from sar.report.claims import (
     _runs,
     compare,
     display,
+    run_precisions,
     seed_list_text,
 )
 from sar.report.collect import Experiment, learner_of
@@ -127,8 +128,8 @@ class LearnerRow:
     folders: str
     """Both folders, with the samples."""
     precisions: str
-    """Each side's precisions (:func:`_precisions`), ``fp32 vs bf16``: where they differ, the row compares
-    learner and precision together (docs/results.md, campaign item 7)."""
+    """Each side's precisions (:func:`sar.report.claims.run_precisions`), ``fp32 vs bf16``: where they
+    differ, the row compares learner and precision together (docs/results.md, campaign item 7)."""
     learners: tuple[str, str]
     seeds: list[int]
     comparison: Comparison
@@ -193,18 +194,6 @@ def _samples(experiment: Experiment, method: str, seeds: list[int], claim: Claim
     }
 
 
-def _precisions(experiment: Experiment, method: str, seeds: list[int], claim: Claim) -> str:
-    """The precisions the measure's runs trained in, as their config.yaml records them, e.g. ``bf16+fp32``
-    (``not recorded``: a run made before the resolved precision was recorded, whose config says ``auto``)."""
-    found = {
-        "not recorded" if str(run.config.agent.precision) == "auto" else str(run.config.agent.precision)
-        for s in seeds
-        for role, env in claim.cells
-        if (run := _run_for(experiment.runs, s, method, role, env)) is not None
-    }
-    return "+".join(sorted(found)) or "?"
-
-
 def _folders(pair: tuple[Experiment, Experiment], method: str, seeds: list[int], claim: Claim) -> str:
     samples = [sorted(_samples(e, method, seeds, claim)) for e in pair]
     text = " vs ".join(e.root.name for e in pair)
@@ -251,7 +240,7 @@ def compare_method(pair: tuple[Experiment, Experiment], claim: Claim, method: st
         measure_name(claim),
         method,
         _folders(pair, method, seeds, claim),
-        " vs ".join(_precisions(e, method, seeds, claim) for e in pair),
+        " vs ".join("+".join(sorted(run_precisions(e, claim, method, seeds))) or "?" for e in pair),
         learners,
         seeds,
         comparison,
