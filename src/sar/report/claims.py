@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from sar.errors import SarError
-from sar.report.collect import Experiment, RunRecord
+from sar.report.collect import Experiment, RunRecord, precision_label
 from sar.report.stats import CONFIDENCE, REPS, Estimate, bootstrap_mean, probability_of_improvement
 
 NAMES = {"sar": "SAR-RL", "curr": "RL+Curr", "e2e": "RL-E2E"}
@@ -442,7 +442,7 @@ def run_precisions(experiment: Experiment, claim: Claim, method: str, seeds: Seq
     (``not recorded``: a run made before the resolved precision was recorded, whose config says ``auto``).
     bf16 and fp32 have not been shown to train alike per sample (docs/performance.md), so rows say which."""
     return {
-        "not recorded" if str(run.config.agent.precision) == "auto" else str(run.config.agent.precision)
+        precision_label(run.config.agent.precision)
         for s in seeds
         for role, env in claim.cells
         if (run := _run_for(experiment.runs, s, method, role, env)) is not None

@@ -97,6 +97,15 @@ class Experiment:
         return [r for r in self.runs if r.role == role]
 
 
+NOT_RECORDED = "not recorded"
+
+
+def precision_label(precision: object) -> str:
+    """A run's precision as its config.yaml records it; ``auto`` there is a run made before the resolved
+    precision was recorded (:data:`NOT_RECORDED`), which readers say rather than guess."""
+    return NOT_RECORDED if str(precision) == "auto" else str(precision)
+
+
 def find_experiments(results: str | Path) -> list[Experiment]:
     """Every experiment folder at or under ``results``, sorted by path."""
     results = Path(results)

@@ -27,7 +27,7 @@ from sar.report.claims import (
     split_superseded,
     untested,
 )
-from sar.report.collect import Experiment, find_experiments
+from sar.report.collect import NOT_RECORDED, Experiment, find_experiments, precision_label
 from sar.report.figures import LABELS, Figure, Missing, all_figures, metric_label, seeds_text
 from sar.report.learners import INTRO as LEARNERS_NOTE
 from sar.report.learners import learner_curves, learner_pairs, learner_rows
@@ -101,7 +101,8 @@ def _videos(e: Experiment, out: Path, index: int) -> list[dict[str, str]]:
 def _precision_text(precision: Any) -> str:
     """The precision a run trained in, as its config.yaml records it. ``auto`` there is a run made before
     the resolved precision was recorded: the page says so rather than guess which one the machine chose."""
-    return "precision not recorded" if str(precision) == "auto" else str(precision)
+    label = precision_label(precision)
+    return f"precision {label}" if label == NOT_RECORDED else label
 
 
 def _run_summary(run: Any) -> str:
