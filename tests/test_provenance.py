@@ -10,6 +10,7 @@ from importlib.metadata import version
 import pytest
 
 from sar.provenance import (
+    BOOT_ID,
     SESSIONS_FILE,
     cpu_kind,
     describe,
@@ -17,6 +18,7 @@ from sar.provenance import (
     machine,
     read_sessions,
     record_session,
+    same_boot,
     same_kind,
     software,
 )
@@ -29,6 +31,11 @@ def test_a_session_line_holds_the_installed_versions_and_this_machine(tmp_path):
     assert software()["numpy"] == version("numpy") and "python" in software()
     assert line["machine"]["cpu"] and line["machine"]["cores"] >= 1
     assert machine()["host"] == line["machine"]["host"]
+    if BOOT_ID.is_file():  # Linux: this boot's id, which the sweep's estimate matches (tests/test_sweep.py)
+        assert line["machine"]["boot_id"] == BOOT_ID.read_text().strip() and same_boot(
+            line["machine"], machine()
+        )
+    assert not same_boot({}, {}) and not same_boot({**machine(), "boot_id": "another"}, machine())
     record_session(tmp_path, 25_000)
     with (tmp_path / SESSIONS_FILE).open("a") as f:
         f.write('{"from_step": 50')  # a line cut short by a process killed while writing it

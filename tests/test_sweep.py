@@ -261,8 +261,9 @@ def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
     header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
     # the old machine's CPU has this one's model name but other features (two "AMD EPYC" VMs, AVX2 and
     # AVX512-BF16, ran this campaign): its runs are not this CPU's
-    other = {**machine(), "isa": ["avx2"], "cpu_id": "another family"}
-    for phase, speed, record in ((train[0], 60, other), (train[1], 120, machine())):
+    this_cpu = {k: v for k, v in machine().items() if k != "boot_id"}  # this kind, not this machine's boot
+    other = {**this_cpu, "isa": ["avx2"], "cpu_id": "another family"}
+    for phase, speed, record in ((train[0], 60, other), (train[1], 120, this_cpu)):
         run = Path(phase.run_dir)
         run.mkdir(parents=True)
         rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
@@ -272,6 +273,44 @@ def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
     hours, left, source = sweep.estimate()
     assert f"measured by 1 of its runs on this CPU ({cpu_kind(machine())})" in source
     assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)  # this CPU's 120, not the mean with 60
+
+
+def test_the_estimate_prefers_the_samples_made_on_this_machine_since_its_boot(tmp_path, monkeypatch):
+    """Two VMs of one CPU kind (both "vm", both AMD EPYC family 23 model 1) ran this campaign's updates at
+    35.8 and 96 ms: a run's samples since this machine's boot (``boot_id``) count above its kind's."""
+    import json
+
+    from sar.provenance import SESSIONS_FILE, machine
+
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0, 1], "runs": [entry]}, out=tmp_path))
+    train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
+    start = train[0].config.agent.learning_starts
+    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
+    now = {**machine(), "boot_id": "this-boot"}
+    before = {**now, "boot_id": "an-earlier-boot"}  # the same kind of CPU, another machine or boot
+    # seed 0: all of it before, at 120 samples/s; seed 1: 30 rows at 120 before, then resumed here at 40
+    for phase, speeds, sessions in (
+        (train[0], [120] * 60, [(0, before)]),
+        (train[1], [120] * 30 + [40] * 30, [(0, before), (start + 29_000, now)]),
+    ):
+        run = Path(phase.run_dir)
+        run.mkdir(parents=True)
+        rows, clock = [], 0.0
+        for i, speed in enumerate(speeds):
+            clock += 1000 / speed if i else 0.0
+            rows.append(f"{start + i * 1000},0,0.0,0.0,{speed},{clock:.3f}")
+        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
+        lines = [{"from_step": step, "software": {}, "machine": record} for step, record in sessions]
+        (run / SESSIONS_FILE).write_text("".join(json.dumps(line) + "\n" for line in lines))
+    with monkeypatch.context() as booted:
+        booted.setattr("sar.sweep.machine", lambda: now)
+        hours, left, source = sweep.estimate()
+    assert "measured by 1 of its runs on this machine since its boot" in source
+    assert hours == pytest.approx(left / 40 / 3600, rel=1e-3)  # this machine's 40, not the kind's 120
+    hours, _, source = sweep.estimate()  # from another boot: the CPU kind's runs, both at 120 (p90)
+    assert "on this CPU" in source and "since its boot" not in source
+    assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)
 
 
 def test_the_estimate_takes_the_speed_of_runs_with_the_same_learner(tmp_path):

@@ -96,9 +96,28 @@ def cpu_id() -> str | None:
     return " ".join(p for p in parts if p) or None
 
 
+BOOT_ID = Path("/proc/sys/kernel/random/boot_id")
+"""Linux's identifier of this boot: one machine from its start to its stop. Every VM of this project is
+called ``vm``, and two VMs of one CPU kind ran this project's training at 96 and 35.8 ms per update
+(docs/sweeps.md), so neither the host name nor the CPU kind says that two sessions ran on one machine."""
+
+
+def boot_id() -> str | None:
+    """This boot's :data:`BOOT_ID`; None where there is none (not Linux)."""
+    try:
+        return BOOT_ID.read_text().strip() or None
+    except OSError:
+        return None
+
+
+def same_boot(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two :func:`machine` records were made on one machine during one boot of it."""
+    return bool(a.get("boot_id")) and a.get("boot_id") == b.get("boot_id")
+
+
 def machine() -> dict[str, Any]:
     """The host, the CPU's model, its :func:`cpu_id`, which of :data:`ISA_FLAGS` it has, the cores this
-    process may use, and the OS."""
+    process may use, the OS and the :func:`boot_id`."""
     model, flags = cpu_info()
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     record = {
@@ -110,6 +129,8 @@ def machine() -> dict[str, Any]:
     }
     if ident := cpu_id():
         record["cpu_id"] = ident
+    if boot := boot_id():
+        record["boot_id"] = boot
     return record
 
 

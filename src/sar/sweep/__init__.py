@@ -37,7 +37,7 @@ from sar.experiments.scheduler import (
 )
 from sar.files import read_table
 from sar.mirror import Mirror
-from sar.provenance import cpu_kind, machine, read_sessions, same_kind
+from sar.provenance import cpu_kind, machine, read_sessions, same_boot, same_kind
 from sar.rundir import checkpoint_step
 from sar.sweep.spec import (
     Resources,
@@ -93,7 +93,7 @@ WINDOW_SAMPLES = 5_000
 """Samples per window over which a speed is measured (a metrics row comes every ~1,000 samples)."""
 
 
-def _measured_sps(phase: TrainPhase) -> float | None:
+def _measured_sps(phase: TrainPhase, since_step: float = 0.0) -> float | None:
     """The run's samples/s with a core to itself: the 90th percentile of its speeds over windows of
     :data:`WINDOW_SAMPLES` samples, each from two metrics rows (samples over ``time/train_s`` between them),
     after ``learning_starts`` (random warm-up samples cost no update). The stretches it shared its core
@@ -101,14 +101,15 @@ def _measured_sps(phase: TrainPhase) -> float | None:
     ``train/sps`` itself is the mean since the process started, which carries a starved stretch into every
     later row; the last row alone, as before, gave 2.5 samples/s for a run stopped while starved, against
     ~60 on a core of its own. A run with less than one window: its mean speed after warm-up. None before
-    two such rows."""
+    two such rows. ``since_step``: only the rows from that step on (the sessions of one machine,
+    :func:`_this_machine_since`)."""
     points = []
     for row in read_table(Path(phase.run_dir) / "metrics.csv"):
         try:
             step, seconds = float(row["step"]), float(row["time/train_s"])
         except (KeyError, ValueError):  # a table without the clock column: nothing to measure
             continue
-        if step >= phase.config.agent.learning_starts:
+        if step >= max(phase.config.agent.learning_starts, since_step):
             points.append((step, seconds))
     speeds = []
     if points:
@@ -125,6 +126,17 @@ def _measured_sps(phase: TrainPhase) -> float | None:
         return None
     speeds.sort()
     return speeds[min(len(speeds) - 1, int(UNSHARED_QUANTILE * len(speeds)))]
+
+
+def _this_machine_since(sessions: list[dict[str, Any]], this: dict[str, Any]) -> int | None:
+    """The step from which a run's sessions all ran on this machine since its boot (the last ones, from
+    the first of them; :func:`sar.provenance.same_boot`), or None when its last session ran elsewhere."""
+    since = None
+    for session in reversed(sessions):
+        if not same_boot(session.get("machine", {}), this):
+            break
+        since = int(session.get("from_step", 0))
+    return since
 
 
 Speeds = tuple[dict[str, list[float]], str]
@@ -188,12 +200,16 @@ class Sweep:
         ``quick``'s 0.25). Runs whose every session (``sessions.jsonl``, :mod:`sar.provenance`) ran on this
         machine's kind of CPU (:func:`sar.provenance.same_kind`: model, features, family) are preferred when
         there are any: a campaign resumed on a new machine has runs of the old one, whose speed can be half
-        or twice this one's. Also by env and learner (:func:`_learner_key`), which an estimate takes first,
-        and by learner on any env (:func:`_cost_key`). Under the key ``""``: all of them."""
+        or twice this one's. Preferred above those: the runs' samples made on this very machine since its
+        boot (:func:`_this_machine_since`), which a sweep resumed on the machine of its last sitting has;
+        two machines of one CPU kind ran this project's updates at 96 and 35.8 ms (docs/sweeps.md). Also by
+        env and learner (:func:`_learner_key`), which an estimate takes first, and by learner on any env
+        (:func:`_cost_key`). Under the key ``""``: all of them."""
         this = machine()
         here = cpu_kind(this)
         runs: list[tuple[TrainPhase, float]] = []  # updates per second of each measured run
         runs_here: list[tuple[TrainPhase, float]] = []
+        runs_this_boot: list[tuple[TrainPhase, float]] = []
         for phase in self.phases:
             if isinstance(phase, TrainPhase):
                 sps = _measured_sps(phase)
@@ -202,8 +218,13 @@ class Sweep:
                     sessions = read_sessions(phase.run_dir)
                     if sessions and all(same_kind(s.get("machine", {}), this) for s in sessions):
                         runs_here.append(runs[-1])
+                    since = _this_machine_since(sessions, this)
+                    if since is not None and (sps_now := _measured_sps(phase, since)):
+                        runs_this_boot.append((phase, sps_now * _updates_per_sample(phase)))
         elsewhere = len(runs)
-        if runs_here:
+        if runs_this_boot:
+            runs = runs_this_boot
+        elif runs_here:
             runs = runs_here
         measured: dict[str, list[float]] = {}  # by env, by env and learner, by learner
         for phase, ups in runs:
@@ -211,7 +232,12 @@ class Sweep:
             measured.setdefault(_learner_key(phase), []).append(ups)
             measured.setdefault(_cost_key(phase), []).append(ups)
         everything = [ups for _, ups in runs]
-        if runs_here:
+        if runs_this_boot:
+            source = (
+                f"speeds on a core of their own, measured by {len(everything)} of its runs on this machine "
+                f"since its boot ({here})"
+            )
+        elif runs_here:
             source = (
                 f"speeds on a core of their own, measured by {len(everything)} of its runs on this CPU "
                 f"({here})"
