@@ -306,11 +306,47 @@ def test_the_estimate_prefers_the_samples_made_on_this_machine_since_its_boot(tm
     with monkeypatch.context() as booted:
         booted.setattr("sar.sweep.machine", lambda: now)
         hours, left, source = sweep.estimate()
-    assert "measured by 1 of its runs on this machine since its boot" in source
+    assert (
+        "measured by 2 of its runs on this CPU" in source
+        and "those of 1 run on this machine since its boot" in source
+    )
     assert hours == pytest.approx(left / 40 / 3600, rel=1e-3)  # this machine's 40, not the kind's 120
     hours, _, source = sweep.estimate()  # from another boot: the CPU kind's runs, both at 120 (p90)
     assert "on this CPU" in source and "since its boot" not in source
     assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)
+
+
+def test_a_run_on_this_machine_sets_the_speed_of_its_own_learner_only(tmp_path, monkeypatch):
+    """A CrossQ ``fast`` run resumed on this machine, SAC ``quick`` runs measured on another of its kind:
+    the SAC runs keep their learner's speed (key by key), the CrossQ ones take this machine's."""
+    import json
+
+    from sar.provenance import SESSIONS_FILE, machine
+
+    now = {**machine(), "boot_id": "this-boot"}
+    monkeypatch.setattr("sar.sweep.machine", lambda: now)
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    runs = [{**entry, "preset": "quick"}, {**entry, "preset": "fast"}]
+    sweep = Sweep.of(parse_spec({"seeds": [0, 1], "runs": runs}, out=tmp_path))
+    train = {sweep.label(p): p for p in sweep.phases if isinstance(p, TrainPhase)}
+    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
+    measured = (
+        ("reorient/quick/seed0/e2e", 120, "an-earlier-boot"),
+        ("reorient/fast/seed0/e2e", 40, "this-boot"),
+    )
+    for label, speed, boot in measured:
+        run = Path(train[label].run_dir)
+        run.mkdir(parents=True)
+        start = train[label].config.agent.learning_starts
+        rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
+        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
+        session = {"from_step": 0, "software": {}, "machine": {**now, "boot_id": boot}}
+        (run / SESSIONS_FILE).write_text(json.dumps(session) + "\n")
+    speeds, source = sweep.speeds()
+    assert "those of 1 run on this machine since its boot" in source
+    for label, speed in (("reorient/quick/seed1/e2e", 120), ("reorient/fast/seed1/e2e", 40)):
+        phase = train[label]
+        assert sweep.seconds_left(phase, speeds) == pytest.approx(phase.steps / speed, rel=1e-3)
 
 
 def test_the_estimate_takes_the_speed_of_runs_with_the_same_learner(tmp_path):

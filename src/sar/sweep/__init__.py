@@ -93,7 +93,7 @@ WINDOW_SAMPLES = 5_000
 """Samples per window over which a speed is measured (a metrics row comes every ~1,000 samples)."""
 
 
-def _measured_sps(phase: TrainPhase, since_step: float = 0.0) -> float | None:
+def _measured_sps(phase: TrainPhase, since_step: float = 0.0, windows_only: bool = False) -> float | None:
     """The run's samples/s with a core to itself: the 90th percentile of its speeds over windows of
     :data:`WINDOW_SAMPLES` samples, each from two metrics rows (samples over ``time/train_s`` between them),
     after ``learning_starts`` (random warm-up samples cost no update). The stretches it shared its core
@@ -102,7 +102,7 @@ def _measured_sps(phase: TrainPhase, since_step: float = 0.0) -> float | None:
     later row; the last row alone, as before, gave 2.5 samples/s for a run stopped while starved, against
     ~60 on a core of its own. A run with less than one window: its mean speed after warm-up. None before
     two such rows. ``since_step``: only the rows from that step on (the sessions of one machine,
-    :func:`_this_machine_since`)."""
+    :func:`_this_machine_since`); ``windows_only``: None rather than the mean of less than one window."""
     points = []
     for row in read_table(Path(phase.run_dir) / "metrics.csv"):
         try:
@@ -120,12 +120,27 @@ def _measured_sps(phase: TrainPhase, since_step: float = 0.0) -> float | None:
             elif step - start[0] >= WINDOW_SAMPLES and seconds > start[1]:
                 speeds.append((step - start[0]) / (seconds - start[1]))
                 start = (step, seconds)
-    if not speeds and len(points) >= 2 and points[-1][1] > points[0][1] and points[-1][0] > points[0][0]:
+    if (
+        not speeds
+        and not windows_only
+        and len(points) >= 2
+        and points[-1][1] > points[0][1]
+        and points[-1][0] > points[0][0]
+    ):
         speeds = [(points[-1][0] - points[0][0]) / (points[-1][1] - points[0][1])]
     if not speeds:
         return None
     speeds.sort()
     return speeds[min(len(speeds) - 1, int(UNSHARED_QUANTILE * len(speeds)))]
+
+
+def _by_key(runs: list[tuple[TrainPhase, float]]) -> dict[str, list[float]]:
+    """Updates per second by env, by env and learner (:func:`_learner_key`), by learner (``_cost_key``)."""
+    measured: dict[str, list[float]] = {}
+    for phase, ups in runs:
+        for key in (phase.config.env_id, _learner_key(phase), _cost_key(phase)):
+            measured.setdefault(key, []).append(ups)
+    return measured
 
 
 def _this_machine_since(sessions: list[dict[str, Any]], this: dict[str, Any]) -> int | None:
@@ -200,11 +215,14 @@ class Sweep:
         ``quick``'s 0.25). Runs whose every session (``sessions.jsonl``, :mod:`sar.provenance`) ran on this
         machine's kind of CPU (:func:`sar.provenance.same_kind`: model, features, family) are preferred when
         there are any: a campaign resumed on a new machine has runs of the old one, whose speed can be half
-        or twice this one's. Preferred above those: the runs' samples made on this very machine since its
-        boot (:func:`_this_machine_since`), which a sweep resumed on the machine of its last sitting has;
-        two machines of one CPU kind ran this project's updates at 96 and 35.8 ms (docs/sweeps.md). Also by
-        env and learner (:func:`_learner_key`), which an estimate takes first, and by learner on any env
-        (:func:`_cost_key`). Under the key ``""``: all of them."""
+        or twice this one's. Above those, key by key: the speeds of the samples made on this very machine
+        since its boot (:func:`_this_machine_since`; whole windows only, so a run resumed minutes ago does
+        not count), which a sweep restarted on the machine of its last sitting has: two machines of one CPU
+        kind ran this project's updates at 96 and 35.8 ms (docs/sweeps.md). Key by key, so that a CrossQ run
+        resumed on this machine does not set the speed of SAC runs measured on another of its kind. On Ray,
+        this machine is the driver's: other nodes' sessions match its kind at most. Also by env and learner
+        (:func:`_learner_key`), which an estimate takes first, and by learner on any env (:func:`_cost_key`).
+        Under the key ``""``: all of them."""
         this = machine()
         here = cpu_kind(this)
         runs: list[tuple[TrainPhase, float]] = []  # updates per second of each measured run
@@ -219,25 +237,15 @@ class Sweep:
                     if sessions and all(same_kind(s.get("machine", {}), this) for s in sessions):
                         runs_here.append(runs[-1])
                     since = _this_machine_since(sessions, this)
-                    if since is not None and (sps_now := _measured_sps(phase, since)):
-                        runs_this_boot.append((phase, sps_now * _updates_per_sample(phase)))
+                    if since is not None and (now := _measured_sps(phase, since, windows_only=True)):
+                        runs_this_boot.append((phase, now * _updates_per_sample(phase)))
         elsewhere = len(runs)
-        if runs_this_boot:
-            runs = runs_this_boot
-        elif runs_here:
+        if runs_here:
             runs = runs_here
-        measured: dict[str, list[float]] = {}  # by env, by env and learner, by learner
-        for phase, ups in runs:
-            measured.setdefault(phase.config.env_id, []).append(ups)
-            measured.setdefault(_learner_key(phase), []).append(ups)
-            measured.setdefault(_cost_key(phase), []).append(ups)
+        measured = _by_key(runs)
+        measured.update(_by_key(runs_this_boot))  # this machine's own, where it has measured the key
         everything = [ups for _, ups in runs]
-        if runs_this_boot:
-            source = (
-                f"speeds on a core of their own, measured by {len(everything)} of its runs on this machine "
-                f"since its boot ({here})"
-            )
-        elif runs_here:
+        if runs_here:
             source = (
                 f"speeds on a core of their own, measured by {len(everything)} of its runs on this CPU "
                 f"({here})"
@@ -249,6 +257,11 @@ class Sweep:
             )
         else:
             source = f"assumed {ASSUMED_UPDATES_PER_S:g} updates/s per core"
+        if runs_this_boot:
+            source += (
+                f"; first, for their env and learner, those of {_plural(len(runs_this_boot), 'run', 'runs')}"
+                " on this machine since its boot"
+            )
         return {**measured, "": everything or [ASSUMED_UPDATES_PER_S]}, source
 
     @staticmethod
