@@ -93,24 +93,33 @@ WINDOW_SAMPLES = 5_000
 """Samples per window over which a speed is measured (a metrics row comes every ~1,000 samples)."""
 
 
-def _measured_sps(phase: TrainPhase, since_step: float = 0.0, windows_only: bool = False) -> float | None:
-    """The run's samples/s with a core to itself: the 90th percentile of its speeds over windows of
-    :data:`WINDOW_SAMPLES` samples, each from two metrics rows (samples over ``time/train_s`` between them),
-    after ``learning_starts`` (random warm-up samples cost no update). The stretches it shared its core
-    with another job, tests or CI, or was starved by a busier process, thus do not count as its speed.
-    ``train/sps`` itself is the mean since the process started, which carries a starved stretch into every
-    later row; the last row alone, as before, gave 2.5 samples/s for a run stopped while starved, against
-    ~60 on a core of its own. A run with less than one window: its mean speed after warm-up. None before
-    two such rows. ``since_step``: only the rows from that step on (the sessions of one machine,
-    :func:`_this_machine_since`); ``windows_only``: None rather than the mean of less than one window."""
+def _clock_points(phase: TrainPhase) -> list[tuple[float, float]]:
+    """The run's (step, ``time/train_s``) metrics rows after ``learning_starts`` (random warm-up samples
+    cost no update), read once for :func:`_measured_sps`."""
     points = []
     for row in read_table(Path(phase.run_dir) / "metrics.csv"):
         try:
             step, seconds = float(row["step"]), float(row["time/train_s"])
         except (KeyError, ValueError):  # a table without the clock column: nothing to measure
             continue
-        if step >= max(phase.config.agent.learning_starts, since_step):
+        if step >= phase.config.agent.learning_starts:
             points.append((step, seconds))
+    return points
+
+
+def _measured_sps(
+    points: list[tuple[float, float]], since_step: float = 0.0, windows_only: bool = False
+) -> float | None:
+    """The run's samples/s with a core to itself, from its :func:`_clock_points`: the 90th percentile of
+    its speeds over windows of :data:`WINDOW_SAMPLES` samples, each from two metrics rows (samples over
+    ``time/train_s`` between them). The stretches it shared its core with another job, tests or CI, or
+    was starved by a busier process, thus do not count as its speed.
+    ``train/sps`` itself is the mean since the process started, which carries a starved stretch into every
+    later row; the last row alone, as before, gave 2.5 samples/s for a run stopped while starved, against
+    ~60 on a core of its own. A run with less than one window: its mean speed after warm-up. None before
+    two such rows. ``since_step``: only the rows from that step on (the sessions of one machine,
+    :func:`_this_machine_since`); ``windows_only``: None rather than the mean of less than one window."""
+    points = [point for point in points if point[0] >= since_step]
     speeds = []
     if points:
         start = points[0]
@@ -230,14 +239,15 @@ class Sweep:
         runs_this_boot: list[tuple[TrainPhase, float]] = []
         for phase in self.phases:
             if isinstance(phase, TrainPhase):
-                sps = _measured_sps(phase)
+                points = _clock_points(phase)  # one read of its metrics table for both speeds below
+                sps = _measured_sps(points)
                 if sps:
                     runs.append((phase, sps * _updates_per_sample(phase)))
                     sessions = read_sessions(phase.run_dir)
                     if sessions and all(same_kind(s.get("machine", {}), this) for s in sessions):
                         runs_here.append(runs[-1])
                     since = _this_machine_since(sessions, this)
-                    if since is not None and (now := _measured_sps(phase, since, windows_only=True)):
+                    if since is not None and (now := _measured_sps(points, since, windows_only=True)):
                         runs_this_boot.append((phase, now * _updates_per_sample(phase)))
         elsewhere = len(runs)
         if runs_here:
