@@ -248,28 +248,40 @@ def test_the_dry_run_says_what_each_experiment_folder_still_costs(tmp_path):
     assert "held" not in next(x for x in lines if x.startswith("  left: "))  # nothing held: not said
 
 
+METRICS_HEADER = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
+
+
+def _measured_run(phase: TrainPhase, speeds: list[float], sessions: list[tuple[int, dict]] = ()) -> None:
+    """``phase``'s run folder with a metrics row every 1,000 samples from ``learning_starts``, each row at
+    its samples/s in ``speeds``, and a ``sessions.jsonl`` line per (from_step, machine record) given."""
+    from sar.provenance import SESSIONS_FILE
+
+    run = Path(phase.run_dir)
+    run.mkdir(parents=True)
+    start = phase.config.agent.learning_starts
+    rows, clock = [], 0.0
+    for i, speed in enumerate(speeds):
+        clock += 1000 / speed if i else 0.0
+        rows.append(f"{start + i * 1000},0,0.0,0.0,{speed},{clock:.3f}")
+    (run / "metrics.csv").write_text("\n".join([METRICS_HEADER, *rows]) + "\n")
+    if sessions:
+        lines = [{"from_step": step, "software": {}, "machine": record} for step, record in sessions]
+        (run / SESSIONS_FILE).write_text("".join(json.dumps(line) + "\n" for line in lines))
+
+
 def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
     """A campaign resumed on a new machine has runs of the old one (sessions.jsonl names each one's CPU)."""
-    import json
-
-    from sar.provenance import SESSIONS_FILE, cpu_kind, machine
+    from sar.provenance import cpu_kind, machine
 
     entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
     sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0, 1], "runs": [entry]}, out=tmp_path))
     train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
-    start = train[0].config.agent.learning_starts
-    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
     # the old machine's CPU has this one's model name but other features (two "AMD EPYC" VMs, AVX2 and
     # AVX512-BF16, ran this campaign): its runs are not this CPU's
     this_cpu = {k: v for k, v in machine().items() if k != "boot_id"}  # this kind, not this machine's boot
     other = {**this_cpu, "isa": ["avx2"], "cpu_id": "another family"}
     for phase, speed, record in ((train[0], 60, other), (train[1], 120, this_cpu)):
-        run = Path(phase.run_dir)
-        run.mkdir(parents=True)
-        rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
-        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
-        session = {"from_step": 0, "software": {}, "machine": record}
-        (run / SESSIONS_FILE).write_text(json.dumps(session) + "\n")
+        _measured_run(phase, [speed] * 30, [(0, record)])
     hours, left, source = sweep.estimate()
     assert f"measured by 1 of its runs on this CPU ({cpu_kind(machine())})" in source
     assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)  # this CPU's 120, not the mean with 60
@@ -278,15 +290,12 @@ def test_the_estimate_prefers_runs_made_on_this_cpu(tmp_path):
 def test_the_estimate_prefers_the_samples_made_on_this_machine_since_its_boot(tmp_path, monkeypatch):
     """Two VMs of one CPU kind (both "vm", both AMD EPYC family 23 model 1) ran this campaign's updates at
     35.8 and 96 ms: a run's samples since this machine's boot (``boot_id``) count above its kind's."""
-    import json
-
-    from sar.provenance import SESSIONS_FILE, machine
+    from sar.provenance import machine
 
     entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
     sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0, 1], "runs": [entry]}, out=tmp_path))
     train = [p for p in sweep.phases if isinstance(p, TrainPhase)]
     start = train[0].config.agent.learning_starts
-    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
     now = {**machine(), "boot_id": "this-boot"}
     before = {**now, "boot_id": "an-earlier-boot"}  # the same kind of CPU, another machine or boot
     # seed 0: all of it before, at 120 samples/s; seed 1: 30 rows at 120 before, then resumed here at 40
@@ -294,15 +303,7 @@ def test_the_estimate_prefers_the_samples_made_on_this_machine_since_its_boot(tm
         (train[0], [120] * 60, [(0, before)]),
         (train[1], [120] * 30 + [40] * 30, [(0, before), (start + 29_000, now)]),
     ):
-        run = Path(phase.run_dir)
-        run.mkdir(parents=True)
-        rows, clock = [], 0.0
-        for i, speed in enumerate(speeds):
-            clock += 1000 / speed if i else 0.0
-            rows.append(f"{start + i * 1000},0,0.0,0.0,{speed},{clock:.3f}")
-        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
-        lines = [{"from_step": step, "software": {}, "machine": record} for step, record in sessions]
-        (run / SESSIONS_FILE).write_text("".join(json.dumps(line) + "\n" for line in lines))
+        _measured_run(phase, speeds, sessions)
     with monkeypatch.context() as booted:
         booted.setattr("sar.sweep.machine", lambda: now)
         hours, left, source = sweep.estimate()
@@ -319,9 +320,7 @@ def test_the_estimate_prefers_the_samples_made_on_this_machine_since_its_boot(tm
 def test_a_run_on_this_machine_sets_the_speed_of_its_own_learner_only(tmp_path, monkeypatch):
     """A CrossQ ``fast`` run resumed on this machine, SAC ``quick`` runs measured on another of its kind:
     the SAC runs keep their learner's speed (key by key), the CrossQ ones take this machine's."""
-    import json
-
-    from sar.provenance import SESSIONS_FILE, machine
+    from sar.provenance import machine
 
     now = {**machine(), "boot_id": "this-boot"}
     monkeypatch.setattr("sar.sweep.machine", lambda: now)
@@ -329,19 +328,12 @@ def test_a_run_on_this_machine_sets_the_speed_of_its_own_learner_only(tmp_path, 
     runs = [{**entry, "preset": "quick"}, {**entry, "preset": "fast"}]
     sweep = Sweep.of(parse_spec({"seeds": [0, 1], "runs": runs}, out=tmp_path))
     train = {sweep.label(p): p for p in sweep.phases if isinstance(p, TrainPhase)}
-    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
     measured = (
         ("reorient/quick/seed0/e2e", 120, "an-earlier-boot"),
         ("reorient/fast/seed0/e2e", 40, "this-boot"),
     )
     for label, speed, boot in measured:
-        run = Path(train[label].run_dir)
-        run.mkdir(parents=True)
-        start = train[label].config.agent.learning_starts
-        rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
-        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
-        session = {"from_step": 0, "software": {}, "machine": {**now, "boot_id": boot}}
-        (run / SESSIONS_FILE).write_text(json.dumps(session) + "\n")
+        _measured_run(train[label], [speed] * 30, [(0, {**now, "boot_id": boot})])
     speeds, source = sweep.speeds()
     assert "those of 1 run on this machine since its boot" in source
     for label, speed in (("reorient/quick/seed1/e2e", 120), ("reorient/fast/seed1/e2e", 40)):
@@ -358,14 +350,8 @@ def test_the_estimate_takes_the_speed_of_runs_with_the_same_learner(tmp_path):
     runs = [{**entry, "preset": "quick"}, {**entry, "preset": "fast"}]
     sweep = Sweep.of(parse_spec({"seeds": [0, 1], "runs": runs}, out=tmp_path))
     train = {sweep.label(p): p for p in sweep.phases if isinstance(p, TrainPhase)}
-    header = "step,episodes,train/return,train/success_any,train/sps,time/train_s"
     for label, speed in (("reorient/quick/seed0/e2e", 120), ("reorient/fast/seed0/e2e", 80)):
-        phase = train[label]
-        run = Path(phase.run_dir)
-        run.mkdir(parents=True)
-        start = phase.config.agent.learning_starts
-        rows = [f"{start + i * 1000},0,0.0,0.0,{speed},{i * 1000 / speed:.3f}" for i in range(30)]
-        (run / "metrics.csv").write_text("\n".join([header, *rows]) + "\n")
+        _measured_run(train[label], [speed] * 30)
     speeds, _ = sweep.speeds()
     for label, speed in (("reorient/quick/seed1/e2e", 120), ("reorient/fast/seed1/e2e", 80)):
         phase = train[label]
