@@ -396,6 +396,28 @@ def test_a_run_set_to_train_again_counts_from_zero_whatever_its_old_table_says(t
     assert phase.steps_done() == 4 * every and sweep.state(phase) == "resume"
 
 
+def test_the_dry_run_costs_apart_the_finished_runs_whose_weights_are_gone(tmp_path):
+    """locomotion/medium's play run came back from the exports without weights: RL+Curr cannot start until
+    it trains again, and those samples are in no estimate (its done.json says finished), so the dry run says
+    them apart, once per run, however many phases need it."""
+    entries = [{"experiment": "reorient", "methods": ["curr", "sar"], "transfer": False}]
+    sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0], "runs": entries}, out=tmp_path))
+    play = next(p for p in sweep.phases if isinstance(p, TrainPhase) and p.config.method.value == "play")
+    assert sweep.to_train_again() == []  # nothing finished yet
+    play.run_dir.mkdir(parents=True)
+    (play.run_dir / "done.json").write_text(json.dumps({"num_timesteps": play.steps}))
+    assert sweep.to_train_again() == [play]  # RL+Curr and the synergy fit both need it: named once
+    hours = play.steps / 120 / 3600  # nothing measured: 120 samples/s at 0.25 updates per sample
+    (line,) = [x for x in sweep.describe(jobs=1) if x.startswith("  to train again")]
+    assert f"about {hours:.1f} core-hours (reorient/quick/seed0/play {hours:.1f})" in line
+    assert "not in the hours above" in line and sweep.estimate()[1] == sum(
+        p.steps for p in sweep.phases if isinstance(p, TrainPhase) and p is not play
+    )
+    (play.run_dir / "final").mkdir()  # its weights are here: nothing to train again, no line
+    assert sweep.to_train_again() == []
+    assert not any(x.startswith("  to train again") for x in sweep.describe(jobs=1))
+
+
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):
     spec = parse_spec(
         {

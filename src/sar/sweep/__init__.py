@@ -38,7 +38,7 @@ from sar.experiments.scheduler import (
 from sar.files import read_table
 from sar.mirror import Mirror
 from sar.provenance import cpu_kind, machine, read_sessions, same_boot, same_kind
-from sar.rundir import checkpoint_step
+from sar.rundir import checkpoint_step, exported
 from sar.sweep.spec import (
     Resources,
     RunSpec,
@@ -296,6 +296,23 @@ class Sweep:
                     row[2], row[3] = row[2] + 1, row[3] + seconds
         return [FolderLeft(f, int(n), s / 3600, int(hn), hs / 3600) for f, (n, s, hn, hs) in left.items()]
 
+    def to_train_again(self) -> list[TrainPhase]:
+        """The finished training runs whose weights are gone (:func:`sar.rundir.exported`: a results folder
+        rebuilt from exported files) that an unfinished phase needs, in plan order: the plan names what to
+        delete to train each again (``cannot start``), and :meth:`estimate` counts none of their samples,
+        their done.json saying they are finished. The dry run says their cost apart (:meth:`describe`)."""
+        by_key = {p.key: p for p in self.phases}
+        again: dict[Any, TrainPhase] = {}
+        for phase in self.phases:
+            if phase.done() or cannot_start(phase) is None:
+                continue
+            for need in phase.needs:
+                run = by_key.get(need)
+                if isinstance(run, TrainPhase) and exported(run.run_dir):
+                    again[run.key] = run
+        order = {p.key: i for i, p in enumerate(self.phases)}
+        return sorted(again.values(), key=lambda p: order[p.key])
+
     def estimate(self, measured: Speeds | None = None) -> tuple[float, int, str]:
         """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`, or at ``measured``, what it
         returned), samples left, and where the speed came from. Evaluations, recordings and fits are not
@@ -393,13 +410,21 @@ class Sweep:
         lines.append(f"  left: {left:,} training samples, about {hours:.1f} core-hours{of_them} ({source})")
         if len(folders) > 1:
             lines.append("  left by folder: " + ", ".join(f.text() for f in folders))
+        speeds = measured[0]
+        if again := self.to_train_again():
+            costs = [p.steps * _seconds_per_sample(p, speeds) / 3600 for p in again]
+            runs = ", ".join(f"{self.label(p)} {h:.1f}" for p, h in zip(again, costs, strict=True))
+            lines.append(
+                f"  to train again, not in the hours above: about {sum(costs):.1f} core-hours "
+                f"({runs}): finished, but their weights are gone and unfinished phases need them "
+                "(below: cannot start)"
+            )
         waiting = [self.held[p.key] for p in self.held_left()]
         for why in dict.fromkeys(waiting):  # one line per reason, in plan order
             count = _plural(waiting.count(why), "phase", "phases")
             lines.append(f"  held, never started by a sweep ({count}): {why}")
         if until is not None:
             lines.append(self.forecast(jobs or self.default_jobs(), until, measured))
-        speeds = measured[0]
         for phase in self.phases:
             res = self.resources[phase.key]
             needs = [self.label(_Key(n)) for n in phase.needs]
