@@ -257,7 +257,7 @@ def _measured_run(phase: TrainPhase, speeds: list[float], sessions: list[tuple[i
     from sar.provenance import SESSIONS_FILE
 
     run = Path(phase.run_dir)
-    run.mkdir(parents=True)
+    run.mkdir(parents=True, exist_ok=True)
     start = phase.config.agent.learning_starts
     rows, clock = [], 0.0
     for i, speed in enumerate(speeds):
@@ -315,6 +315,36 @@ def test_the_estimate_prefers_the_samples_made_on_this_machine_since_its_boot(tm
     hours, _, source = sweep.estimate()  # from another boot: the CPU kind's runs, both at 120 (p90)
     assert "on this CPU" in source and "since its boot" not in source
     assert hours == pytest.approx(left / 120 / 3600, rel=1e-3)
+
+
+def test_a_sittings_deadline_measures_the_speeds_again_as_its_runs_make_windows_here(tmp_path, monkeypatch):
+    """`sar sweep --until` on a new machine: its first choices have the CPU kind's speeds (120 samples/s,
+    made on another boot); once its runs have made windows here (40), a free core's next choice after
+    SPEEDS_REFRESH_S takes those. The clock moves on an event, not on a wait."""
+    from datetime import datetime, timedelta
+
+    from sar.provenance import machine
+    from sar.sweep import SPEEDS_REFRESH_S
+
+    now = {**machine(), "boot_id": "this-boot"}
+    monkeypatch.setattr("sar.sweep.machine", lambda: now)
+    entry = {"experiment": "reorient", "methods": ["e2e"], "transfer": False}
+    sweep = Sweep.of(parse_spec({"preset": "quick", "seeds": [0, 1], "runs": [entry]}, out=tmp_path))
+    ran, todo = [p for p in sweep.phases if isinstance(p, TrainPhase)]
+    start = ran.config.agent.learning_starts
+    _measured_run(ran, [120] * 30, [(0, {**now, "boot_id": "another-boot"})])
+    clock = {"t": 0.0}
+    deadline = sweep.deadline(datetime.now() + timedelta(days=9), clock=lambda: clock["t"])
+    assert deadline.seconds_left(todo) == pytest.approx(todo.steps / 120, rel=1e-3)
+    _measured_run(
+        ran, [120] * 30 + [40] * 30, [(0, {**now, "boot_id": "another-boot"}), (start + 29_000, now)]
+    )
+    clock["t"] = SPEEDS_REFRESH_S - 1  # not yet measured again
+    assert deadline.seconds_left(todo) == pytest.approx(todo.steps / 120, rel=1e-3)
+    clock["t"] = SPEEDS_REFRESH_S
+    assert deadline.seconds_left(todo) == pytest.approx(todo.steps / 40, rel=1e-3)
+    fixed = sweep.deadline(datetime.now() + timedelta(days=9), {"": [30.0]})  # given speeds stay as given
+    assert fixed.seconds_left(todo) == pytest.approx(todo.steps / 120, rel=1e-3)
 
 
 def test_a_run_on_this_machine_sets_the_speed_of_its_own_learner_only(tmp_path, monkeypatch):

@@ -332,10 +332,15 @@ class Sweep:
         speeds: dict[str, list[float]] | None = None,
         clock: Callable[[], float] = time.time,
     ) -> Deadline:
-        """A :class:`sar.deadline.Deadline` at ``at`` whose estimates use ``speeds`` (default: those
-        measured now), on ``clock``."""
-        rates = speeds if speeds is not None else self.speeds()[0]
-        return Deadline(at, functools.partial(self.seconds_left, speeds=rates), clock)
+        """A :class:`sar.deadline.Deadline` at ``at`` whose estimates use ``speeds``, on ``clock``. Without
+        ``speeds`` (a sitting's ``--until``): those measured now, measured again when a free core chooses
+        and they are :data:`SPEEDS_REFRESH_S` old, so that the windows its runs make on this machine
+        (:meth:`speeds`, this machine's first) set the later choices: a new machine's first choices have its
+        CPU kind's speeds only, and two machines of one kind have differed 2.7x."""
+        if speeds is not None:
+            return Deadline(at, functools.partial(self.seconds_left, speeds=speeds), clock)
+        live = _LiveSpeeds(self, clock)
+        return Deadline(at, lambda phase: self.seconds_left(phase, live()), clock)
 
     def forecast(self, jobs: int, at: datetime, measured: Speeds | None = None) -> str:
         """What a local run with ``jobs`` slots would finish by ``at``, by replaying the scheduler's choices
@@ -545,6 +550,28 @@ def _duration_text(seconds: float) -> str:
 
 def _plural(n: int, one: str, many: str) -> str:
     return f"{n} {one if n == 1 else many}"
+
+
+SPEEDS_REFRESH_S = 600.0
+"""Seconds after which a sitting's deadline measures its sweep's speeds again (:meth:`Sweep.deadline`): a
+window of :data:`WINDOW_SAMPLES` takes a few minutes, and measuring reads every run's metrics table."""
+
+
+@dataclass
+class _LiveSpeeds:
+    """A sweep's speeds (:meth:`Sweep.speeds`), measured again when asked once they are
+    :data:`SPEEDS_REFRESH_S` old on ``clock``."""
+
+    sweep: Sweep
+    clock: Callable[[], float]
+    measured_at: float | None = None
+    speeds: dict[str, list[float]] | None = None
+
+    def __call__(self) -> dict[str, list[float]]:
+        now = self.clock()
+        if self.speeds is None or self.measured_at is None or now - self.measured_at >= SPEEDS_REFRESH_S:
+            self.speeds, self.measured_at = self.sweep.speeds()[0], now
+        return self.speeds
 
 
 @dataclass(frozen=True)
