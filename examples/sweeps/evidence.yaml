@@ -107,6 +107,25 @@ runs:
     preset: quick
     seeds: [0, 1, 2]
     phi: [0.0, 1.0]
+  # 5b. item 5's rule read again after the walking direction was corrected on 2026-12-24 (docs/results.md,
+  # "The walking direction, corrected"): at quick, SAR-RL (1.49 m) and RL+Curr (1.97 m) walk a mean above
+  # 1 m on flat ground, so seeds 1 and 2 run as item 1 (1.25M samples per seed; 3.1 core-hours for both by
+  # the dry run of 2026-12-24 on the AVX512-BF16 AMD EPYC). RL+Curr right after play, as in item 2 (added
+  # 2026-12-24, before any of their runs). Added last, after item 7; moved here on 2026-12-25, before the
+  # medium runs of items 5 and 6 (the same runs, in another order): by the issue's rule these seeds are
+  # item 5, and medium, which the wrong sign had sent the campaign to, is kept beside them (docs/results.md);
+  # 22.9 core-hours on this AVX2 AMD EPYC against medium's 55 (and 13.8 to train its play run again).
+  # After item 3, whose two long runs keep the cores they hold: longest first ends the campaign soonest.
+  - experiment: locomotion
+    preset: quick
+    seeds: [1, 2]
+    methods: [curr]
+    transfer: false
+  - experiment: locomotion
+    preset: quick
+    seeds: [1, 2]
+    methods: [sar, e2e, curr]
+    transfer: false
   # 5. read on 2026-12-23 as "no method walked at quick" (item 1's distances then had the wrong sign; with
   # it corrected, 0.97 to 1.97 m forward before falling, docs/results.md; see 5b), so seed 0 at
   # the medium budget (16 envs x 0.25 updates per sample, play and train 1.5M, RL-E2E 3M): ~20 core-hours
@@ -126,18 +145,3 @@ runs:
     seeds: [0]
     methods: [sar, e2e, curr]
     hold: "item 6: the legs transfer runs wait for item 5 to walk at medium (above 1 m on flat ground, docs/results.md)"
-  # 5b. item 5's rule read again after the walking direction was corrected on 2026-12-24 (docs/results.md,
-  # "The walking direction, corrected"): at quick, SAR-RL (1.49 m) and RL+Curr (1.97 m) walk a mean above
-  # 1 m on flat ground, so seeds 1 and 2 run as item 1 (1.25M samples per seed; 3.1 core-hours for both by
-  # the dry run of 2026-12-24 on the AVX512-BF16 AMD EPYC). Last: item 7 was released first and is the nearer finish. RL+Curr
-  # right after play, as in item 2 (added 2026-12-24, before any of their runs).
-  - experiment: locomotion
-    preset: quick
-    seeds: [1, 2]
-    methods: [curr]
-    transfer: false
-  - experiment: locomotion
-    preset: quick
-    seeds: [1, 2]
-    methods: [sar, e2e, curr]
-    transfer: false
