@@ -267,6 +267,94 @@ def inspect(
 
 
 @app.command()
+def compare(
+    bases: Annotated[
+        list[Path],
+        typer.Argument(
+            help="two or more synergies .npz files, or a recipe's synergies/ folders (with recordings)"
+        ),
+    ],
+    pairs: Annotated[bool, typer.Option(help="also list each pairing, synergy by synergy")] = False,
+    json_out: Annotated[
+        Path | None, typer.Option("--json", help="write every comparison to this file")
+    ] = None,
+    draws: Annotated[int, typer.Option(min=10, help="random draws behind each chance level")] = 200,
+) -> None:
+    """Do fits find the same synergies? Pair two or more fits' synergies one to one by muscle pattern (|cos|)
+    and compare their spans; with recordings (synergies/ folders), how much of each recording each fit's
+    span explains. Each beside its chance level (sar.synergy_match)."""
+    import itertools
+    import json
+
+    from sar.activations import RECORDING_FILE, ActivationSet
+    from sar.synergies import SynergyBasis
+    from sar.synergy_match import match, random_span_vaf, span_vaf, split_half
+
+    if len(bases) < 2:
+        raise SarError(f"compare needs two or more bases; got {len(bases)}")
+    files = [b / "synergies.npz" if b.is_dir() else b for b in bases]
+    loaded = [SynergyBasis.load(f) for f in files]
+    recordings = [b / RECORDING_FILE if b.is_dir() else None for b in bases]
+    for k, path in enumerate(bases):
+        _echo(f"[{k + 1}] {path}: {loaded[k].n_synergies} synergies x {loaded[k].n_muscles} muscles")
+    record: dict[str, object] = {"bases": [str(f) for f in files], "draws": draws, "pairs": []}
+    _echo(
+        "muscle patterns paired one to one (|cos|, best pairing), and the spans (mean cos^2 of their angles):"
+    )
+    for (i, a), (j, b) in itertools.combinations(enumerate(loaded), 2):
+        m = match(a, b, draws=draws)
+        _echo(
+            f"  [{i + 1}] vs [{j + 1}]: paired |cos| {m.mean:.3f} (chance {m.chance:.3f}), "
+            f"{m.count_above(0.9)} of {len(m.pairs)} pairs at 0.9 or more; spans {m.span:.3f} "
+            f"(chance {m.span_chance:.3f})"
+        )
+        if pairs:
+            for (x, y), sim in zip(m.pairs, m.similarity, strict=True):
+                _echo(f"    synergy {x:2d} ~ {y:2d}: {sim:.3f}")
+        record["pairs"].append(  # type: ignore[attr-defined]
+            {"a": i, "b": j, "pairs": m.pairs, "similarity": m.similarity, "mean": m.mean, "chance": m.chance,
+             "span": m.span, "span_chance": m.span_chance}
+        )  # fmt: skip
+    if all(r is not None and r.is_file() for r in recordings):
+        frames = [ActivationSet.load(r).frames for r in recordings]  # type: ignore[arg-type]
+        n = max(b.n_synergies for b in loaded)
+        _echo(
+            f"VAF of each recording (rows) by each fit's span (columns), centred; random: {n} random "
+            f"directions (median of {draws}):"
+        )
+        _echo("       " + "".join(f"{f'[{k + 1}]':>8}" for k in range(len(loaded))) + "  random")
+        table = []
+        for i, x in enumerate(frames):
+            row = [span_vaf(b, x) for b in loaded] + [random_span_vaf(x, n, draws)]
+            table.append(row)
+            _echo(f"  [{i + 1}]  " + "".join(f"{v:8.3f}" for v in row))
+        record["span_vaf"] = table
+        _echo("within each recording, its even and odd episodes fitted apart (the fit's own noise):")
+        halves = []
+        for k, (path, basis) in enumerate(zip(recordings, loaded, strict=True)):
+            half = split_half(
+                ActivationSet.load(path).episodes(), basis.n_synergies, basis.space, draws=draws
+            )
+            m = half.match
+            _echo(
+                f"  [{k + 1}]: paired |cos| {m.mean:.3f} (chance {m.chance:.3f}), {m.count_above(0.9)} of "
+                f"{len(m.pairs)} pairs at 0.9 or more; spans {m.span:.3f}; VAF of the odd episodes by the "
+                f"even's span {half.vaf_across:.3f} (by their own {half.vaf_own:.3f})"
+                + "".join(f"; a half's fit warned: {w.split(';')[0]}" for w in half.warnings)
+            )
+            halves.append(
+                {"mean": m.mean, "chance": m.chance, "above_0.9": m.count_above(0.9), "span": m.span,
+                 "vaf_across": half.vaf_across, "vaf_own": half.vaf_own}
+            )  # fmt: skip
+        record["split_half"] = halves
+    else:
+        _echo("(no recording beside every basis: give synergies/ folders for the VAF of each by the others)")
+    if json_out is not None:
+        json_out.write_text(json.dumps(record, indent=1) + "\n")
+        _echo(f"wrote {json_out}")
+
+
+@app.command()
 def rollout(
     env_id: Annotated[str, typer.Argument(help="Gymnasium id of the target env")],
     synergies: Annotated[Path, typer.Option("--synergies", "-s", help="synergies .npz from `sar fit`")],

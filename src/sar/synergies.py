@@ -386,6 +386,12 @@ class SynergyBasis:
         """P, the number of PCA components of the fit (N, or more for a subset)."""
         return int(self.pca_components.shape[0])
 
+    @property
+    def patterns(self) -> np.ndarray:
+        """(N, M): each synergy's muscle pattern, the change of ``decode(z)`` per unit of its coordinate (the
+        rows of decode's matrix). A pattern's sign is that of its coordinate's, which has none of its own."""
+        return self._decode_matrix.copy()  # type: ignore[attr-defined]
+
     # ------------------------------------------------------------------ maps
     def decode(self, z: Any) -> np.ndarray:
         """SAR(z): synergy coordinates (..., N), nominally in [-1, 1], to the full space (..., M)."""

@@ -1,0 +1,177 @@
+"""Do two fits find the same synergies? Match the muscle patterns of two bases one to one and score them.
+
+Muscle-synergy studies compare synergies across subjects or sessions by pairing each synergy of one set
+with one of the other so that the summed similarity is largest (the Hungarian method) and reading the
+paired cosine similarities (d'Avella et al. 2003, Nat. Neurosci. 6:300; Cheung et al. 2005, J. Neurosci.
+25:6419). Here the sets are two :class:`sar.synergies.SynergyBasis` fits, of two seeds of a play run, of two
+learners, or of two budgets, and a synergy is its muscle pattern (:attr:`SynergyBasis.patterns`). A
+coordinate's sign is arbitrary (the fit fixes it by a rule of its own, the largest weight positive, which two
+fits can meet on different muscles), so similarity is the absolute cosine.
+
+Chance is not zero: paired after the best matching, random patterns look alike too, more so the more
+synergies and the fewer muscles. So every score comes with its chance level, the same score of the first
+basis against isotropic random patterns (median of ``draws`` draws, seeded). The span is compared as well:
+the mean squared cosine of the principal angles between the two spans (1: the same subspace), whose chance
+level for random subspaces is max(N_a, N_b) / M; ICA's individual directions within a span can differ where
+the spans agree. Where the recordings are at hand, the plainest test of all is :func:`span_vaf`: how much of
+one play run's activations another fit's span explains, against the run's own fit and random spans
+(cross-validated VAF, as in Cheung et al. 2005).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from sar.errors import SarError
+from sar.synergies import Space, SynergyBasis, SynergyFitWarning
+
+CHANCE_DRAWS = 200
+"""Random pattern sets behind each chance level: its median moves by about 0.002 between seeds."""
+
+
+@dataclass(frozen=True)
+class Match:
+    """The best one-to-one pairing of basis ``a``'s synergies with basis ``b``'s, and how alike they are."""
+
+    pairs: tuple[tuple[int, int], ...]
+    """(synergy of a, synergy of b), in a's order; min(N_a, N_b) pairs."""
+    similarity: tuple[float, ...]
+    """|cos| of each pair's muscle patterns."""
+    chance: float
+    """The mean of ``similarity`` that ``a`` reaches against random patterns (median over draws)."""
+    span: float
+    """Mean squared cosine of the principal angles between the two spans (1: the same subspace)."""
+    span_chance: float
+    """The expected ``span`` of random subspaces: max(N_a, N_b) / M (N_a N_b / M summed over min(N_a, N_b)
+    angles)."""
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.similarity))
+
+    def count_above(self, threshold: float) -> int:
+        """How many pairs are at least ``threshold`` alike (0.9 is a common "same synergy" line)."""
+        return int(sum(s >= threshold for s in self.similarity))
+
+
+def _unit_rows(patterns: np.ndarray) -> np.ndarray:
+    norms = np.linalg.norm(patterns, axis=1, keepdims=True)
+    if np.any(norms == 0):
+        raise SarError("a synergy has an all-zero muscle pattern: nothing to compare")
+    return patterns / norms
+
+
+def _best_pairs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows of ``a`` paired with rows of ``b`` (unit rows) for the largest summed |cos|."""
+    from scipy.optimize import linear_sum_assignment  # scipy comes with scikit-learn; imported on use
+
+    cosines = np.abs(a @ b.T)
+    rows, cols = linear_sum_assignment(cosines, maximize=True)
+    return rows, cols, cosines[rows, cols]
+
+
+def _span_overlap(a: np.ndarray, b: np.ndarray) -> float:
+    from scipy.linalg import subspace_angles
+
+    angles = subspace_angles(a.T, b.T)  # min(N_a, N_b) angles between the column spaces
+    return float(np.mean(np.cos(angles) ** 2))
+
+
+def match(a: SynergyBasis, b: SynergyBasis, draws: int = CHANCE_DRAWS, seed: int = 0) -> Match:
+    """Pair ``a``'s synergies with ``b``'s one to one (largest summed |cos| of their muscle patterns) and
+    score the pairing, the spans, and the chance level of each (see the module's docstring)."""
+    if a.n_muscles != b.n_muscles:
+        raise SarError(
+            f"the bases have {a.n_muscles} and {b.n_muscles} muscles: compare fits of the same body"
+        )
+    if a.space is not b.space:
+        raise SarError(
+            f"one basis is in {a.space.value} space and the other in {b.space.value} space: compare fits "
+            "of the same kind"
+        )
+    pa, pb = _unit_rows(a.patterns), _unit_rows(b.patterns)
+    rows, cols, sims = _best_pairs(pa, pb)
+    rng = np.random.default_rng(seed)
+    chances = []
+    for _ in range(draws):
+        random = _unit_rows(rng.standard_normal(pb.shape))
+        chances.append(float(np.mean(_best_pairs(pa, random)[2])))
+    order = np.argsort(rows)
+    return Match(
+        pairs=tuple((int(rows[i]), int(cols[i])) for i in order),
+        similarity=tuple(float(sims[i]) for i in order),
+        chance=float(np.median(chances)),
+        span=_span_overlap(pa, pb),
+        span_chance=max(len(pa), len(pb)) / a.n_muscles,
+    )
+
+
+def span_vaf(basis: SynergyBasis, frames: np.ndarray) -> float:
+    """VAF of (frames x muscles) ``frames`` by their projection onto ``basis``'s span, both centred on the
+    frames' own mean: how much of a recording the directions of a fit explain, wherever that fit's data
+    sat. On its own fitting data it equals :meth:`SynergyBasis.reconstruction_vaf`."""
+    frames = np.asarray(frames, dtype=np.float64)
+    if frames.ndim != 2 or frames.shape[1] != basis.n_muscles:
+        raise SarError(f"frames of shape {frames.shape} do not fit a basis of {basis.n_muscles} muscles")
+    centred = frames - frames.mean(axis=0)
+    span, _ = np.linalg.qr(basis.patterns.T)  # M x N, orthonormal
+    total = float(np.sum(centred**2))
+    residual = centred - (centred @ span) @ span.T
+    return 1.0 - float(np.sum(residual**2)) / total if total > 0 else 1.0
+
+
+def random_span_vaf(frames: np.ndarray, n: int, draws: int = CHANCE_DRAWS, seed: int = 0) -> float:
+    """The median :func:`span_vaf` of ``frames`` by ``n`` random directions (isotropic, seeded): the chance
+    level of a span of ``n`` that knows nothing of the data (:meth:`SynergyBasis.random`'s)."""
+    frames = np.asarray(frames, dtype=np.float64)
+    centred = frames - frames.mean(axis=0)
+    total = float(np.sum(centred**2))
+    if total == 0:
+        return 1.0
+    rng = np.random.default_rng(seed)
+    values = []
+    for _ in range(draws):
+        span, _ = np.linalg.qr(rng.standard_normal((frames.shape[1], n)))
+        captured = float(np.sum((centred @ span) ** 2))  # orthonormal columns: the projection's variance
+        values.append(captured / total)
+    return float(np.median(values))
+
+
+@dataclass(frozen=True)
+class SplitHalf:
+    """One recording's even and odd episodes fitted apart (:func:`split_half`): the fit's own noise, the
+    floor below which two fits cannot be told apart."""
+
+    match: Match
+    vaf_across: float
+    """:func:`span_vaf` of the odd episodes by the even episodes' fit."""
+    vaf_own: float
+    """:func:`span_vaf` of the odd episodes by their own fit."""
+    warnings: tuple[str, ...] = ()
+    """What the two fits warned (:class:`sar.synergies.SynergyFitWarning`), such as an ICA that did not
+    converge: its span is exact, its directions less so."""
+
+
+def split_half(
+    episodes: list[np.ndarray],
+    n_synergies: int,
+    space: Space | str = Space.ACTIVATION,
+    seed: int = 0,
+    draws: int = CHANCE_DRAWS,
+) -> SplitHalf:
+    """Fit ``n_synergies`` (:meth:`SynergyBasis.fit`, ``seed``) on the even and on the odd ``episodes``
+    (each a frames x muscles array) apart and compare the two fits. Whole episodes go to one half, so the
+    halves share no stretch of one trajectory."""
+    if len(episodes) < 4:
+        raise SarError(f"a split-half check needs at least 4 episodes; the recording has {len(episodes)}")
+    even = np.concatenate(episodes[0::2])
+    odd = np.concatenate(episodes[1::2])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SynergyFitWarning)
+        a = SynergyBasis.fit(even, n_synergies, seed=seed, space=space)
+        b = SynergyBasis.fit(odd, n_synergies, seed=seed, space=space)
+    said = tuple(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, SynergyFitWarning)))
+    return SplitHalf(match(a, b, draws=draws, seed=seed), span_vaf(a, odd), span_vaf(b, odd), said)
