@@ -283,6 +283,57 @@ def vaf_curve(experiment: Experiment, path: Path) -> Figure:
     return Figure("vaf", "Number of synergies: VAF", save_figure(fig, path), caption)
 
 
+def fitted_seeds(experiment: Experiment) -> list[tuple[int, Path]]:
+    """(seed, synergies folder) of the seeds whose fit and recording are both here (a run's synergies/ folder
+    with synergies.npz and activations.npz), in seed order."""
+    from sar.activations import RECORDING_FILE
+
+    found = []
+    for seed in sorted(experiment.fits):
+        folder = experiment.root / f"seed{seed}" / "synergies"
+        if (folder / "synergies.npz").is_file() and (folder / RECORDING_FILE).is_file():
+            found.append((seed, folder))
+    return found
+
+
+def across_seeds_table(seeds: list[tuple[int, Path]]) -> tuple[np.ndarray, int]:
+    """Rows: each seed's play recording; columns: the VAF of it by each seed's synergy span, then by N random
+    directions (:func:`sar.synergy_match.span_vaf`, :func:`~sar.synergy_match.random_span_vaf`); and N."""
+    from sar.activations import ActivationSet
+    from sar.synergies import SynergyBasis
+    from sar.synergy_match import random_span_vaf, span_vaf
+
+    bases = [SynergyBasis.load(folder / "synergies.npz") for _, folder in seeds]
+    frames = [ActivationSet.load(folder / "activations.npz").frames for _, folder in seeds]
+    n = max(b.n_synergies for b in bases)
+    return np.array([[span_vaf(b, x) for b in bases] + [random_span_vaf(x, n)] for x in frames]), n
+
+
+def synergies_across_seeds(experiment: Experiment, seeds: list[tuple[int, Path]], path: Path) -> Figure:
+    """How much of each seed's play recording each seed's synergy span explains, with random directions
+    beside them (:func:`across_seeds_table`, docs/synergies.md): do the seeds find one structure?"""
+    plt = pyplot()
+    table, n = across_seeds_table(seeds)
+    fig, ax = plt.subplots(figsize=(1.0 * table.shape[1] + 2.2, 0.6 * table.shape[0] + 1.8))
+    image = ax.imshow(table, cmap="viridis", vmin=0, vmax=1)
+    for (i, j), value in np.ndenumerate(table):
+        ax.text(j, i, f"{value:.2f}", ha="center", va="center", color="w" if value < 0.6 else "k", fontsize=9)
+    names = [f"seed {seed}" for seed, _ in seeds]
+    ax.set_xticks(range(table.shape[1]), [*names, f"{n} random"], fontsize=8)
+    ax.set_yticks(range(table.shape[0]), names, fontsize=8)
+    ax.set_xlabel("synergies of")
+    ax.set_ylabel("play recording of")
+    fig.colorbar(image, ax=ax, label="VAF by the span (centred)")
+    ax.set_title(f"Synergies across seeds ({seeds_text(len(seeds))})", fontsize=10)
+    caption = (
+        "The share of each seed's play recording (its variance about its own mean) that each seed's synergy "
+        f"span explains: its own fit on the diagonal, {n} random directions in the last column (median of "
+        "200 draws). An off-diagonal cell near the random one says the seeds found synergies of their own "
+        "(`sar compare` gives the pairing of the patterns as well; docs/synergies.md)."
+    )
+    return Figure("synergies-across-seeds", "Synergies across seeds", save_figure(fig, path), caption)
+
+
 def aggregate_scores(
     experiment: Experiment, runs: list[RunRecord], path: Path
 ) -> tuple[Figure, list[dict[str, str]]]:
@@ -383,6 +434,11 @@ def all_figures(
         "vaf", "Number of synergies: VAF", lambda: vaf_curve(experiment, out / "vaf.png"),
         None if experiment.fits else "no synergies/fit.json (SAR-RL not run, or its fit not done)",
     )  # fmt: skip
+    if len(seeds := fitted_seeds(experiment)) >= 2:
+        attempt(
+            "synergies-across-seeds", "Synergies across seeds",
+            lambda: synergies_across_seeds(experiment, seeds, out / "synergies-across-seeds.png"), None,
+        )  # fmt: skip
     used = [r for r in targets if r.method == "sar" and r.contributions]
     attempt(
         "contributions", "Synergy contributions over training",
