@@ -129,6 +129,16 @@ def test_sar_compare_prints_the_pairings_the_vaf_table_and_the_split_halves(tmp_
     assert len(record["pairs"]) == 3 and len(record["split_half"]) == 3
     by_pair = {(p["a"], p["b"]): p for p in record["pairs"]}
     assert by_pair[0, 2]["mean"] > 0.99 and by_pair[0, 1]["mean"] < 0.5 and by_pair[0, 1]["span"] < 0.5
+    legs = tmp_path / "legs.npz"
+    SynergyBasis.fit(_recording(_mixing(0), 1)[:, :20], K).save(legs)
+    refused = _sar("compare", str(one), str(legs))
+    assert refused.returncode == 2 and refused.stdout == "", refused.stdout  # refused before any line
+    assert refused.stderr.strip().splitlines() == [
+        f"sar: error: {legs} has 20 muscles (activation space) and {one} 30 (activation): "
+        "compare fits of the same body and kind"
+    ]
+    empty = _sar("compare", str(one), str(tmp_path))
+    assert empty.returncode == 2 and f"no synergies.npz in {tmp_path}" in empty.stderr
     alone = _sar("compare", str(one))
     assert alone.returncode == 2 and "Traceback" not in alone.stderr
     assert alone.stderr.strip().splitlines() == ["sar: error: compare needs two or more bases; got 1"]

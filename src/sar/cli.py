@@ -293,7 +293,18 @@ def compare(
     if len(bases) < 2:
         raise SarError(f"compare needs two or more bases; got {len(bases)}")
     files = [b / "synergies.npz" if b.is_dir() else b for b in bases]
+    for given, file in zip(bases, files, strict=True):
+        if given.is_dir() and not file.is_file():
+            raise SarError(
+                f"no synergies.npz in {given}: give a synergies .npz or a recipe's synergies/ folder"
+            )
     loaded = [SynergyBasis.load(f) for f in files]
+    for path, basis in zip(bases[1:], loaded[1:], strict=True):  # refused before anything is printed
+        if (basis.n_muscles, basis.space) != (loaded[0].n_muscles, loaded[0].space):
+            raise SarError(
+                f"{path} has {basis.n_muscles} muscles ({basis.space.value} space) and {bases[0]} "
+                f"{loaded[0].n_muscles} ({loaded[0].space.value}): compare fits of the same body and kind"
+            )
     recordings = [b / RECORDING_FILE if b.is_dir() else None for b in bases]
     for k, path in enumerate(bases):
         _echo(f"[{k + 1}] {path}: {loaded[k].n_synergies} synergies x {loaded[k].n_muscles} muscles")
