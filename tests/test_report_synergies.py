@@ -30,11 +30,11 @@ def test_the_figure_shows_each_seeds_recording_by_each_seeds_span(tmp_path):
     experiment = Experiment(tmp_path, "reorient", "quick", fits={k: {} for k in range(4)})
     seeds = fitted_seeds(experiment)
     assert [seed for seed, _ in seeds] == [0, 1, 2]
-    table, n = across_seeds_table(seeds)
-    assert n == 4 and table.shape == (3, 4)
-    assert table[0, 1] > 0.99 and table[1, 0] > 0.99  # one generator: each span explains the other
-    assert table[0, 2] < 0.9 and table[2, 0] < 0.9 and table[2, 2] > 0.99  # its own: only itself
-    assert np.all(table[:, 3] < 0.6)  # 4 random directions in 12 muscles
+    spans, most = across_seeds_table(seeds)
+    assert spans.shape == most.shape == (3, 3)
+    assert spans[0, 1] > 0.99 and spans[1, 0] > 0.99  # one generator: each span explains the other
+    assert spans[0, 2] < 0.9 and spans[2, 0] < 0.9 and spans[2, 2] > 0.99  # its own: only itself
+    assert np.all(most < spans.diagonal()[:, None])  # 4 loudest of 12 muscles: below any own fit
     figure = synergies_across_seeds(experiment, seeds, tmp_path / "out" / "across.png")
     assert figure.path.is_file() and figure.path.with_suffix(".svg").is_file()
-    assert "3 seeds" in (tmp_path / "out" / "across.svg").read_text() and "random" in figure.caption
+    assert "3 seeds" in (tmp_path / "out" / "across.svg").read_text() and "varying most" in figure.caption

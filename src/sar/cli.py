@@ -266,13 +266,19 @@ def inspect(
         )
 
 
+def _compare_table(title: str, rows: list[list[float]]) -> None:
+    """One of `sar compare`'s VAF tables: rows are recordings, columns fits, labelled [k] as listed."""
+    _echo(title)
+    _echo("       " + "".join(f"{f'[{k + 1}]':>8}" for k in range(len(rows[0]))))
+    for i, row in enumerate(rows):
+        _echo(f"  [{i + 1}]  " + "".join(f"{v:8.3f}" for v in row))
+
+
 @app.command()
 def compare(
     bases: Annotated[
         list[Path],
-        typer.Argument(
-            help="two or more synergies .npz files, or a recipe's synergies/ folders (with recordings)"
-        ),
+        typer.Argument(help="synergies .npz files, or a recipe's synergies/ folders (with their recordings)"),
     ],
     pairs: Annotated[bool, typer.Option(help="also list each pairing, synergy by synergy")] = False,
     json_out: Annotated[
@@ -281,23 +287,30 @@ def compare(
     draws: Annotated[int, typer.Option(min=10, help="random draws behind each chance level")] = 200,
 ) -> None:
     """Do fits find the same synergies? Pair two or more fits' synergies one to one by muscle pattern (|cos|)
-    and compare their spans; with recordings (synergies/ folders), how much of each recording each fit's
-    span explains. Each beside its chance level (sar.synergy_match)."""
+    and compare their spans, beside chance; with recordings (synergies/ folders), how much of each
+    recording each fit's span explains, beside a span of the most varying muscles, and each recording's
+    halves fitted apart (one folder alone: its halves). sar.synergy_match, docs/synergies.md."""
     import itertools
     import json
 
     from sar.activations import RECORDING_FILE, ActivationSet
-    from sar.synergies import SynergyBasis
-    from sar.synergy_match import match, random_span_vaf, span_vaf, split_half
+    from sar.synergies import Space, SynergyBasis
+    from sar.synergy_match import match, muscles_vaf, span_vaf, split_half
 
-    if len(bases) < 2:
-        raise SarError(f"compare needs two or more bases; got {len(bases)}")
     files = [b / "synergies.npz" if b.is_dir() else b for b in bases]
     for given, file in zip(bases, files, strict=True):
         if given.is_dir() and not file.is_file():
             raise SarError(
                 f"no synergies.npz in {given}: give a synergies .npz or a recipe's synergies/ folder"
             )
+    recordings = [
+        b / RECORDING_FILE if b.is_dir() and (b / RECORDING_FILE).is_file() else None for b in bases
+    ]
+    if len(bases) < 2 and not any(recordings):
+        raise SarError(
+            f"compare needs two or more bases, or one synergies/ folder with its {RECORDING_FILE} "
+            "(its halves)"
+        )
     loaded = [SynergyBasis.load(f) for f in files]
     for path, basis in zip(bases[1:], loaded[1:], strict=True):  # refused before anything is printed
         if (basis.n_muscles, basis.space) != (loaded[0].n_muscles, loaded[0].space):
@@ -305,61 +318,66 @@ def compare(
                 f"{path} has {basis.n_muscles} muscles ({basis.space.value} space) and {bases[0]} "
                 f"{loaded[0].n_muscles} ({loaded[0].space.value}): compare fits of the same body and kind"
             )
-    recordings = [b / RECORDING_FILE if b.is_dir() else None for b in bases]
+    dims = "muscles" if loaded[0].space is Space.ACTIVATION else "action dimensions"
     for k, path in enumerate(bases):
-        _echo(f"[{k + 1}] {path}: {loaded[k].n_synergies} synergies x {loaded[k].n_muscles} muscles")
-    record: dict[str, object] = {"bases": [str(f) for f in files], "draws": draws, "pairs": []}
-    _echo(
-        "muscle patterns paired one to one (|cos|, best pairing), and the spans (mean cos^2 of their angles):"
-    )
+        _echo(f"[{k + 1}] {path}: {loaded[k].n_synergies} synergies x {loaded[k].n_muscles} {dims}")
+    record: dict[str, Any] = {"bases": [str(f) for f in files], "draws": draws, "pairs": []}
+    if len(loaded) > 1:
+        _echo(
+            "patterns paired one to one (|cos|, best pairing) and spans (mean cos^2 of their angles), each "
+            "beside isotropic random ones (median, 95th percentile):"
+        )
     for (i, a), (j, b) in itertools.combinations(enumerate(loaded), 2):
         m = match(a, b, draws=draws)
         _echo(
-            f"  [{i + 1}] vs [{j + 1}]: paired |cos| {m.mean:.3f} (chance {m.chance:.3f}), "
-            f"{m.count_above(0.9)} of {len(m.pairs)} pairs at 0.9 or more; spans {m.span:.3f} "
-            f"(chance {m.span_chance:.3f})"
+            f"  [{i + 1}] vs [{j + 1}]: paired |cos| {m.mean:.3f} (chance {m.chance:.3f}, "
+            f"{m.chance_high:.3f}), {m.count_above(0.9)} of {len(m.pairs)} pairs at 0.9 or more; "
+            f"spans {m.span:.3f} (chance {m.span_chance:.3f}, {m.span_chance_high:.3f})"
         )
         if pairs:
             for (x, y), sim in zip(m.pairs, m.similarity, strict=True):
                 _echo(f"    synergy {x:2d} ~ {y:2d}: {sim:.3f}")
-        record["pairs"].append(  # type: ignore[attr-defined]
+        record["pairs"].append(
             {"a": i, "b": j, "pairs": m.pairs, "similarity": m.similarity, "mean": m.mean, "chance": m.chance,
-             "span": m.span, "span_chance": m.span_chance}
+             "chance_high": m.chance_high, "span": m.span, "span_chance": m.span_chance,
+             "span_chance_high": m.span_chance_high}
         )  # fmt: skip
-    if all(r is not None and r.is_file() for r in recordings):
-        frames = [ActivationSet.load(r).frames for r in recordings]  # type: ignore[arg-type]
-        n = max(b.n_synergies for b in loaded)
-        _echo(
-            f"VAF of each recording (rows) by each fit's span (columns), centred; random: {n} random "
-            f"directions (median of {draws}):"
+    frames = [ActivationSet.load(r).frames if r is not None else None for r in recordings]
+    if len(loaded) > 1 and all(f is not None for f in frames):
+        spans = [[span_vaf(b, x) for b in loaded] for x in frames]
+        most = [
+            [muscles_vaf(x, y, b.n_synergies) for b, y in zip(loaded, frames, strict=True)] for x in frames
+        ]
+        _compare_table("VAF of each recording (rows) by each fit's span (columns), centred:", spans)
+        _compare_table(
+            f"...and by the N {dims} that vary most in each fit's recording (N its synergies; no synergy in "
+            f"it, which {dims} move and not how together: the null for the table above):",
+            most,
         )
-        _echo("       " + "".join(f"{f'[{k + 1}]':>8}" for k in range(len(loaded))) + "  random")
-        table = []
-        for i, x in enumerate(frames):
-            row = [span_vaf(b, x) for b in loaded] + [random_span_vaf(x, n, draws)]
-            table.append(row)
-            _echo(f"  [{i + 1}]  " + "".join(f"{v:8.3f}" for v in row))
-        record["span_vaf"] = table
-        _echo("within each recording, its even and odd episodes fitted apart (the fit's own noise):")
-        halves = []
-        for k, (path, basis) in enumerate(zip(recordings, loaded, strict=True)):
-            half = split_half(
-                ActivationSet.load(path).episodes(), basis.n_synergies, basis.space, draws=draws
-            )
-            m = half.match
-            _echo(
-                f"  [{k + 1}]: paired |cos| {m.mean:.3f} (chance {m.chance:.3f}), {m.count_above(0.9)} of "
-                f"{len(m.pairs)} pairs at 0.9 or more; spans {m.span:.3f}; VAF of the odd episodes by the "
-                f"even's span {half.vaf_across:.3f} (by their own {half.vaf_own:.3f})"
-                + "".join(f"; a half's fit warned: {w.split(';')[0]}" for w in half.warnings)
-            )
-            halves.append(
-                {"mean": m.mean, "chance": m.chance, "above_0.9": m.count_above(0.9), "span": m.span,
-                 "vaf_across": half.vaf_across, "vaf_own": half.vaf_own}
-            )  # fmt: skip
-        record["split_half"] = halves
-    else:
+        record["span_vaf"], record["muscles_vaf"] = spans, most
+    elif len(loaded) > 1:
         _echo("(no recording beside every basis: give synergies/ folders for the VAF of each by the others)")
+    if any(recordings):
+        _echo("within each recording, its even and odd episodes fitted apart (the fit's own noise):")
+        record["split_half"] = {}
+    for k, path in enumerate(recordings):
+        if path is None or str(path) in record["split_half"]:
+            continue
+        basis = loaded[k]
+        half = split_half(ActivationSet.load(path).episodes(), basis.n_synergies, basis.space, draws=draws)
+        m = half.match
+        _echo(
+            f"  [{k + 1}]: paired |cos| {m.mean:.3f} (chance {m.chance:.3f}, {m.chance_high:.3f}), "
+            f"{m.count_above(0.9)} of {len(m.pairs)} pairs at 0.9 or more; spans {m.span:.3f} (chance "
+            f"{m.span_chance:.3f}, {m.span_chance_high:.3f}); VAF of the odd episodes by the even's span "
+            f"{half.vaf_across:.3f} (by their own {half.vaf_own:.3f})"
+            + "".join(f"; a half's fit warned: {w.split(';')[0]}" for w in half.warnings)
+        )
+        record["split_half"][str(path)] = {
+            "mean": m.mean, "chance": m.chance, "above_0.9": m.count_above(0.9), "span": m.span,
+            "span_chance": m.span_chance, "vaf_across": half.vaf_across, "vaf_own": half.vaf_own,
+            "warnings": list(half.warnings),
+        }  # fmt: skip
     if json_out is not None:
         json_out.write_text(json.dumps(record, indent=1) + "\n")
         _echo(f"wrote {json_out}")

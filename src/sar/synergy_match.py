@@ -9,13 +9,15 @@ coordinate's sign is arbitrary (the fit fixes it by a rule of its own, the large
 fits can meet on different muscles), so similarity is the absolute cosine.
 
 Chance is not zero: paired after the best matching, random patterns look alike too, more so the more
-synergies and the fewer muscles. So every score comes with its chance level, the same score of the first
-basis against isotropic random patterns (median of ``draws`` draws, seeded). The span is compared as well:
-the mean squared cosine of the principal angles between the two spans (1: the same subspace), whose chance
-level for random subspaces is max(N_a, N_b) / M; ICA's individual directions within a span can differ where
-the spans agree. Where the recordings are at hand, the plainest test of all is :func:`span_vaf`: how much of
-one play run's activations another fit's span explains, against the run's own fit and random spans
-(cross-validated VAF, as in Cheung et al. 2005).
+synergies and the fewer muscles. So the pairing's score comes with its chance level, the same score of the
+first basis against isotropic random patterns of the second's shape (median and 95th percentile of
+``draws`` seeded draws). The spans are compared as well, by the mean squared cosine of their principal
+angles (1: the same subspace), against the same random draws (expected value max(N_a, N_b) / M).
+
+Isotropic chance is a weak null for spans: a span that only follows which muscles vary most beats it. Where
+the recordings are at hand, :func:`span_vaf` asks how much of one play run's activations another fit's span
+explains (cross-validated VAF, as in Cheung et al. 2005), and :func:`muscles_vaf` gives the null that keeps
+that: the axes of the N muscles that vary most in the other fit's recording, a span with no synergy in it.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from sar.synergies import Space, SynergyBasis, SynergyFitWarning
 
 CHANCE_DRAWS = 200
 """Random pattern sets behind each chance level: its median moves by about 0.002 between seeds."""
+CHANCE_QUANTILE = 0.95
+"""The upper chance level printed beside the median: a score above it is unlikely for random patterns."""
 
 
 @dataclass(frozen=True)
@@ -41,12 +45,16 @@ class Match:
     similarity: tuple[float, ...]
     """|cos| of each pair's muscle patterns."""
     chance: float
-    """The mean of ``similarity`` that ``a`` reaches against random patterns (median over draws)."""
+    """The mean of ``similarity`` that ``a`` reaches against random patterns of ``b``'s shape (median)."""
+    chance_high: float
+    """The same at :data:`CHANCE_QUANTILE` of the draws."""
     span: float
     """Mean squared cosine of the principal angles between the two spans (1: the same subspace)."""
     span_chance: float
-    """The expected ``span`` of random subspaces: max(N_a, N_b) / M (N_a N_b / M summed over min(N_a, N_b)
-    angles)."""
+    """``span`` of ``a`` against random subspaces of ``b``'s dimension (median of the draws; expected
+    max(N_a, N_b) / M)."""
+    span_chance_high: float
+    """The same at :data:`CHANCE_QUANTILE`."""
 
     @property
     def mean(self) -> float:
@@ -76,13 +84,13 @@ def _best_pairs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
 def _span_overlap(a: np.ndarray, b: np.ndarray) -> float:
     from scipy.linalg import subspace_angles
 
-    angles = subspace_angles(a.T, b.T)  # min(N_a, N_b) angles between the column spaces
+    angles = subspace_angles(a.T, b.T)  # one angle per dimension of the smaller span
     return float(np.mean(np.cos(angles) ** 2))
 
 
 def match(a: SynergyBasis, b: SynergyBasis, draws: int = CHANCE_DRAWS, seed: int = 0) -> Match:
     """Pair ``a``'s synergies with ``b``'s one to one (largest summed |cos| of their muscle patterns) and
-    score the pairing, the spans, and the chance level of each (see the module's docstring)."""
+    score the pairing and the spans, each beside its chance level (see the module's docstring)."""
     if a.n_muscles != b.n_muscles:
         raise SarError(
             f"the bases have {a.n_muscles} and {b.n_muscles} muscles: compare fits of the same body"
@@ -95,49 +103,52 @@ def match(a: SynergyBasis, b: SynergyBasis, draws: int = CHANCE_DRAWS, seed: int
     pa, pb = _unit_rows(a.patterns), _unit_rows(b.patterns)
     rows, cols, sims = _best_pairs(pa, pb)
     rng = np.random.default_rng(seed)
-    chances = []
+    paired, spans = [], []
     for _ in range(draws):
         random = _unit_rows(rng.standard_normal(pb.shape))
-        chances.append(float(np.mean(_best_pairs(pa, random)[2])))
+        paired.append(float(np.mean(_best_pairs(pa, random)[2])))
+        spans.append(_span_overlap(pa, random))
     order = np.argsort(rows)
     return Match(
         pairs=tuple((int(rows[i]), int(cols[i])) for i in order),
         similarity=tuple(float(sims[i]) for i in order),
-        chance=float(np.median(chances)),
+        chance=float(np.median(paired)),
+        chance_high=float(np.quantile(paired, CHANCE_QUANTILE)),
         span=_span_overlap(pa, pb),
-        span_chance=max(len(pa), len(pb)) / a.n_muscles,
+        span_chance=float(np.median(spans)),
+        span_chance_high=float(np.quantile(spans, CHANCE_QUANTILE)),
     )
+
+
+def _centred(frames: np.ndarray, muscles: int) -> tuple[np.ndarray, float]:
+    frames = np.asarray(frames, dtype=np.float64)
+    if frames.ndim != 2 or frames.shape[1] != muscles:
+        raise SarError(f"frames of shape {frames.shape} do not fit a basis of {muscles} muscles")
+    centred = frames - frames.mean(axis=0)
+    total = float(np.sum(centred**2))
+    if total == 0:
+        raise SarError("the recording does not vary: no variance to explain")
+    return centred, total
 
 
 def span_vaf(basis: SynergyBasis, frames: np.ndarray) -> float:
     """VAF of (frames x muscles) ``frames`` by their projection onto ``basis``'s span, both centred on the
     frames' own mean: how much of a recording the directions of a fit explain, wherever that fit's data
     sat. On its own fitting data it equals :meth:`SynergyBasis.reconstruction_vaf`."""
-    frames = np.asarray(frames, dtype=np.float64)
-    if frames.ndim != 2 or frames.shape[1] != basis.n_muscles:
-        raise SarError(f"frames of shape {frames.shape} do not fit a basis of {basis.n_muscles} muscles")
-    centred = frames - frames.mean(axis=0)
-    span, _ = np.linalg.qr(basis.patterns.T)  # M x N, orthonormal
-    total = float(np.sum(centred**2))
-    residual = centred - (centred @ span) @ span.T
-    return 1.0 - float(np.sum(residual**2)) / total if total > 0 else 1.0
+    from scipy.linalg import orth
+
+    centred, total = _centred(frames, basis.n_muscles)
+    span = orth(basis.patterns.T)  # M x rank, orthonormal: dependent patterns add no direction
+    return float(np.sum((centred @ span) ** 2)) / total
 
 
-def random_span_vaf(frames: np.ndarray, n: int, draws: int = CHANCE_DRAWS, seed: int = 0) -> float:
-    """The median :func:`span_vaf` of ``frames`` by ``n`` random directions (isotropic, seeded): the chance
-    level of a span of ``n`` that knows nothing of the data (:meth:`SynergyBasis.random`'s)."""
-    frames = np.asarray(frames, dtype=np.float64)
-    centred = frames - frames.mean(axis=0)
-    total = float(np.sum(centred**2))
-    if total == 0:
-        return 1.0
-    rng = np.random.default_rng(seed)
-    values = []
-    for _ in range(draws):
-        span, _ = np.linalg.qr(rng.standard_normal((frames.shape[1], n)))
-        captured = float(np.sum((centred @ span) ** 2))  # orthonormal columns: the projection's variance
-        values.append(captured / total)
-    return float(np.median(values))
+def muscles_vaf(frames: np.ndarray, reference: np.ndarray, n: int) -> float:
+    """VAF of ``frames`` by the axes of the ``n`` muscles that vary most in ``reference`` (another
+    recording, or the same): a span that knows which muscles move and nothing of how they move together,
+    the null for :func:`span_vaf` of a fit made on ``reference``."""
+    centred, total = _centred(frames, np.shape(reference)[1])
+    most = np.argsort(np.var(np.asarray(reference, dtype=np.float64), axis=0))[::-1][:n]
+    return float(np.sum(centred[:, most] ** 2)) / total
 
 
 @dataclass(frozen=True)

@@ -296,40 +296,52 @@ def fitted_seeds(experiment: Experiment) -> list[tuple[int, Path]]:
     return found
 
 
-def across_seeds_table(seeds: list[tuple[int, Path]]) -> tuple[np.ndarray, int]:
-    """Rows: each seed's play recording; columns: the VAF of it by each seed's synergy span, then by N random
-    directions (:func:`sar.synergy_match.span_vaf`, :func:`~sar.synergy_match.random_span_vaf`); and N."""
+def across_seeds_table(seeds: list[tuple[int, Path]]) -> tuple[np.ndarray, np.ndarray]:
+    """Rows: each seed's play recording; columns: each seed. The VAF of the recording by that seed's synergy
+    span (:func:`sar.synergy_match.span_vaf`), and by the axes of the N muscles that vary most in that
+    seed's recording, N its synergies (:func:`~sar.synergy_match.muscles_vaf`: no synergy, the null)."""
     from sar.activations import ActivationSet
     from sar.synergies import SynergyBasis
-    from sar.synergy_match import random_span_vaf, span_vaf
+    from sar.synergy_match import muscles_vaf, span_vaf
 
     bases = [SynergyBasis.load(folder / "synergies.npz") for _, folder in seeds]
     frames = [ActivationSet.load(folder / "activations.npz").frames for _, folder in seeds]
-    n = max(b.n_synergies for b in bases)
-    return np.array([[span_vaf(b, x) for b in bases] + [random_span_vaf(x, n)] for x in frames]), n
+    spans = np.array([[span_vaf(b, x) for b in bases] for x in frames])
+    most = np.array(
+        [[muscles_vaf(x, y, b.n_synergies) for b, y in zip(bases, frames, strict=True)] for x in frames]
+    )
+    return spans, most
 
 
 def synergies_across_seeds(experiment: Experiment, seeds: list[tuple[int, Path]], path: Path) -> Figure:
-    """How much of each seed's play recording each seed's synergy span explains, with random directions
-    beside them (:func:`across_seeds_table`, docs/synergies.md): do the seeds find one structure?"""
+    """How much of each seed's play recording each seed's synergy span explains, beside the span of that
+    seed's most varying muscles (:func:`across_seeds_table`, docs/synergies.md): do the seeds find one
+    structure?"""
     plt = pyplot()
-    table, n = across_seeds_table(seeds)
-    fig, ax = plt.subplots(figsize=(1.0 * table.shape[1] + 2.2, 0.6 * table.shape[0] + 1.8))
-    image = ax.imshow(table, cmap="viridis", vmin=0, vmax=1)
-    for (i, j), value in np.ndenumerate(table):
-        ax.text(j, i, f"{value:.2f}", ha="center", va="center", color="w" if value < 0.6 else "k", fontsize=9)
+    spans, most = across_seeds_table(seeds)
     names = [f"seed {seed}" for seed, _ in seeds]
-    ax.set_xticks(range(table.shape[1]), [*names, f"{n} random"], fontsize=8)
-    ax.set_yticks(range(table.shape[0]), names, fontsize=8)
-    ax.set_xlabel("synergies of")
-    ax.set_ylabel("play recording of")
-    fig.colorbar(image, ax=ax, label="VAF by the span (centred)")
-    ax.set_title(f"Synergies across seeds ({seeds_text(len(seeds))})", fontsize=10)
+    fig, axes = plt.subplots(1, 2, figsize=(1.6 * len(seeds) + 4.4, 0.6 * len(seeds) + 2.0), sharey=True)
+    for ax, table, title in (
+        (axes[0], spans, "by each seed's synergies"),
+        (axes[1], most, "by each seed's most varying muscles"),
+    ):
+        image = ax.imshow(table, cmap="viridis", vmin=0, vmax=1)
+        for (i, j), value in np.ndenumerate(table):
+            ax.text(
+                j, i, f"{value:.2f}", ha="center", va="center", color="w" if value < 0.6 else "k", fontsize=9
+            )
+        ax.set_xticks(range(len(names)), names, fontsize=8)
+        ax.set_title(title, fontsize=9)
+    axes[0].set_yticks(range(len(names)), names, fontsize=8)
+    axes[0].set_ylabel("play recording of")
+    fig.colorbar(image, ax=axes[1], label="VAF (centred)")
+    fig.suptitle(f"Synergies across seeds ({seeds_text(len(seeds))})", fontsize=10)
     caption = (
         "The share of each seed's play recording (its variance about its own mean) that each seed's synergy "
-        f"span explains: its own fit on the diagonal, {n} random directions in the last column (median of "
-        "200 draws). An off-diagonal cell near the random one says the seeds found synergies of their own "
-        "(`sar compare` gives the pairing of the patterns as well; docs/synergies.md)."
+        "span explains (left; its own fit on the diagonal), and that the axes of the N muscles varying most "
+        "in each seed's recording explain (right: which muscles move, nothing of how they move together; "
+        "N its synergies). A left cell no higher than the right one beside it says the seeds share no "
+        "synergy beyond which muscles they use (`sar compare` pairs the patterns too; docs/synergies.md)."
     )
     return Figure("synergies-across-seeds", "Synergies across seeds", save_figure(fig, path), caption)
 
