@@ -225,6 +225,7 @@ CORE_MODULES = (
     "test_myosuite.py",
     "test_recording.py",
     "test_cli.py",
+    "test_synergy_match.py",
 )
 """The test modules that hold the core tier (marker ``core``) and import nothing beyond the core install."""
 
