@@ -295,7 +295,7 @@ def compare(
 
     from sar.activations import RECORDING_FILE, ActivationSet
     from sar.synergies import Space, SynergyBasis
-    from sar.synergy_match import match, muscles_vaf, span_vaf, split_half
+    from sar.synergy_match import match, split_half, vaf_tables
 
     files = [b / "synergies.npz" if b.is_dir() else b for b in bases]
     for given, file in zip(bases, files, strict=True):
@@ -342,12 +342,9 @@ def compare(
              "chance_high": m.chance_high, "span": m.span, "span_chance": m.span_chance,
              "span_chance_high": m.span_chance_high}
         )  # fmt: skip
-    frames = [ActivationSet.load(r).frames if r is not None else None for r in recordings]
-    if len(loaded) > 1 and all(f is not None for f in frames):
-        spans = [[span_vaf(b, x) for b in loaded] for x in frames]
-        most = [
-            [muscles_vaf(x, y, b.n_synergies) for b, y in zip(loaded, frames, strict=True)] for x in frames
-        ]
+    sets = {r: ActivationSet.load(r) for r in recordings if r is not None}  # each read once
+    if len(loaded) > 1 and all(r is not None for r in recordings):
+        spans, most = (t.tolist() for t in vaf_tables(loaded, [sets[r].frames for r in recordings]))
         _compare_table("VAF of each recording (rows) by each fit's span (columns), centred:", spans)
         _compare_table(
             f"...and by the N {dims} that vary most in each fit's recording (N its synergies; no synergy in "
@@ -364,7 +361,7 @@ def compare(
         if path is None or str(path) in record["split_half"]:
             continue
         basis = loaded[k]
-        half = split_half(ActivationSet.load(path).episodes(), basis.n_synergies, basis.space, draws=draws)
+        half = split_half(sets[path].episodes(), basis.n_synergies, basis.space, draws=draws)
         m = half.match
         _echo(
             f"  [{k + 1}]: paired |cos| {m.mean:.3f} (chance {m.chance:.3f}, {m.chance_high:.3f}), "

@@ -151,6 +151,20 @@ def muscles_vaf(frames: np.ndarray, reference: np.ndarray, n: int) -> float:
     return float(np.sum(centred[:, most] ** 2)) / total
 
 
+def vaf_tables(bases: list[SynergyBasis], recordings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Rows: each recording (``recordings[k]`` the one ``bases[k]`` was fitted on); columns: each fit. The
+    :func:`span_vaf` of the recording by that fit's span, and the :func:`muscles_vaf` of it by the N most
+    varying muscles of that fit's recording, N the fit's synergies (the null: no synergy in it)."""
+    spans = np.array([[span_vaf(b, x) for b in bases] for x in recordings])
+    most = np.array(
+        [
+            [muscles_vaf(x, y, b.n_synergies) for b, y in zip(bases, recordings, strict=True)]
+            for x in recordings
+        ]
+    )
+    return spans, most
+
+
 @dataclass(frozen=True)
 class SplitHalf:
     """One recording's even and odd episodes fitted apart (:func:`split_half`): the fit's own noise, the

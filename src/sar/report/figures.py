@@ -297,20 +297,15 @@ def fitted_seeds(experiment: Experiment) -> list[tuple[int, Path]]:
 
 
 def across_seeds_table(seeds: list[tuple[int, Path]]) -> tuple[np.ndarray, np.ndarray]:
-    """Rows: each seed's play recording; columns: each seed. The VAF of the recording by that seed's synergy
-    span (:func:`sar.synergy_match.span_vaf`), and by the axes of the N muscles that vary most in that
-    seed's recording, N its synergies (:func:`~sar.synergy_match.muscles_vaf`: no synergy, the null)."""
-    from sar.activations import ActivationSet
+    """:func:`sar.synergy_match.vaf_tables` of the seeds' fits and recordings (:func:`fitted_seeds`): each
+    seed's recording by each seed's synergy span, and by each seed's N most varying muscles (the null)."""
+    from sar.activations import RECORDING_FILE, ActivationSet
     from sar.synergies import SynergyBasis
-    from sar.synergy_match import muscles_vaf, span_vaf
+    from sar.synergy_match import vaf_tables
 
     bases = [SynergyBasis.load(folder / "synergies.npz") for _, folder in seeds]
-    frames = [ActivationSet.load(folder / "activations.npz").frames for _, folder in seeds]
-    spans = np.array([[span_vaf(b, x) for b in bases] for x in frames])
-    most = np.array(
-        [[muscles_vaf(x, y, b.n_synergies) for b, y in zip(bases, frames, strict=True)] for x in frames]
-    )
-    return spans, most
+    frames = [ActivationSet.load(folder / RECORDING_FILE).frames for _, folder in seeds]
+    return vaf_tables(bases, frames)
 
 
 def synergies_across_seeds(experiment: Experiment, seeds: list[tuple[int, Path]], path: Path) -> Figure:
