@@ -163,6 +163,82 @@ def test_at_the_deadline_running_phases_checkpoint_and_the_rest_wait(tmp_path):
     assert not later.key.parent.exists()  # never started
 
 
+class GrowingEstimate:
+    """The estimate of a sweep whose speeds are measured again: ``grows``'s time left jumps to 2 h once its
+    worker has started (its ``started`` file), as a new machine's first windows showed it half as fast as
+    its CPU kind's runs said. Remembers each worker of it seen (their pids)."""
+
+    def __init__(self, grows: StopPhase) -> None:
+        self.grows, self.pids = grows, set()
+
+    def seen(self) -> bool:
+        started = self.grows.key.parent / "started"
+        if started.is_file():
+            self.pids.add(started.read_text())
+        return started.is_file()
+
+    def __call__(self, phase) -> float:
+        return 7200.0 if phase.key == self.grows.key and self.seen() else phase.need_s
+
+
+def test_a_running_phase_that_will_not_finish_gives_its_slot_to_a_ready_one_that_will(tmp_path, capsys):
+    from sar.experiments.runner import LocalBackend
+    from sar.experiments.scheduler import read_attempts, schedule
+
+    grows = StopPhase(tmp_path / "grows" / "out", steps=1000, need_s=600)
+    short = TimedPhase(tmp_path / "short" / "out", steps=1000, need_s=600)
+    estimate = GrowingEstimate(grows)
+    at = datetime.now().astimezone() + timedelta(hours=1)
+    started = []
+
+    looks = {"n": 0}
+
+    def clock() -> float:  # the deadline comes once ``grows`` has started again after ``short``: events
+        looks["n"] += estimate.seen()  # (or after 2,000 rounds that saw it: a scheduler that never stops
+        again = short.key.is_file() and len(estimate.pids) == 2  # it fails below rather than hangs)
+        return at.timestamp() + (1 if again or looks["n"] > 2000 else -3600)
+
+    with pytest.raises(DeadlineReached, match=r"1 phases not finished"):
+        schedule(
+            [grows, short], LocalBackend(1), retries=0, poll_s=0.05, show_bar=False, recheck_s=0,
+            on_event=lambda event, phase, _: started.append(phase.key) if event == "start" else None,
+            deadline=Deadline(at, estimate, clock), priority={grows.key: 0, short.key: 1},
+        )  # fmt: skip
+    assert started == [grows.key, short.key, grows.key]  # both fit at first: the file's order
+    assert short.key.read_text() == "done"
+    ends = [r["ending"] for r in read_attempts(grows) if r["event"] == "end"]
+    assert ends == ["interrupted", "interrupted"]  # for ``short``, then at the deadline; retries=0 held
+    said = capsys.readouterr().err
+    assert said.count("stop   ") == 1  # once: started again late, it is not stopped for another
+    assert f"its slot goes to {short.key}, which ends before" in said
+    assert f"start  {grows.key}: " in said and "nothing that ends before is ready)" in said
+
+
+def test_a_running_phase_keeps_its_slot_when_no_ready_phase_would_finish(tmp_path, capsys):
+    from sar.experiments.runner import LocalBackend
+    from sar.experiments.scheduler import read_attempts, schedule
+
+    grows = StopPhase(tmp_path / "grows" / "out", steps=1000, need_s=600)
+    after = TimedPhase(tmp_path / "after" / "out", needs=(grows.key,), steps=1000, need_s=600)  # not ready
+    estimate = GrowingEstimate(grows)
+    at = datetime.now().astimezone() + timedelta(hours=1)
+    looks = {"n": 0}
+
+    def clock() -> float:  # the deadline comes after many rounds that saw ``grows`` running and late
+        looks["n"] += estimate.seen()
+        return at.timestamp() + (1 if looks["n"] > 50 else -3600)
+
+    with pytest.raises(DeadlineReached, match=r"2 phases not finished"):
+        schedule(
+            [grows, after], LocalBackend(1), retries=0, poll_s=0.01, show_bar=False, recheck_s=0,
+            deadline=Deadline(at, estimate, clock),
+        )  # fmt: skip
+    ends = [r["ending"] for r in read_attempts(grows) if r["event"] == "end"]
+    assert ends == ["interrupted"]  # at the deadline only
+    assert "stop   " not in capsys.readouterr().err
+    assert not after.key.parent.exists()
+
+
 def test_sar_sweep_until_stops_before_starting_and_refuses_a_bad_time(tmp_path):
     example = Path(__file__).parents[1] / "examples" / "sweeps" / "smoke.yaml"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [os.environ.get("PYTHONPATH")]))}

@@ -56,6 +56,13 @@ class Deadline:
         need = self.seconds_left(phase)
         return need is None or self.clock() + FIT_MARGIN * need <= self.at.timestamp()
 
+    def ends_after(self, phase: Any) -> bool:
+        """Whether ``phase`` is expected to end after the deadline even at full speed (its estimate without
+        :data:`FIT_MARGIN`): a running phase :func:`sar.experiments.scheduler.schedule` stops to give its
+        core to one that fits (one with no estimate never does)."""
+        need = self.seconds_left(phase)
+        return need is not None and self.clock() + need > self.at.timestamp()
+
 
 def parse_until(text: str, now: datetime | None = None) -> datetime:
     """The time ``text`` names, as a local, timezone-aware datetime: a time from now (``90m``, ``2h30m``,

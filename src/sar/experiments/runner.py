@@ -144,6 +144,7 @@ class LocalBackend:
             self.unstarted.append(Ended(phase, Ending.CRASHED, f"its worker did not start: {exc!r}"))
             return
         self.procs[phase.key] = (phase, proc, slot, attempt)
+        self.signalled.discard(phase.key)  # a new worker: not yet told to stop
 
     def wait(self, timeout: float) -> list[Ended]:
         ended, self.unstarted = self.unstarted, []
@@ -169,7 +170,7 @@ class LocalBackend:
             record = _end_record(phase, attempt)
             if record.get("ending") == Ending.BUSY.value:
                 return Ending.BUSY, str(record.get("detail", ""))
-        stopped = self.stopping and (
+        stopped = (self.stopping or phase.key in self.signalled) and (
             code == -signal.SIGTERM or _end_record(phase, attempt).get("ending") == Ending.INTERRUPTED.value
         )  # told to stop, and it recorded so: whatever its exit code says
         if code == INTERRUPTED_EXIT or stopped:
@@ -185,6 +186,15 @@ class LocalBackend:
 
     def running(self) -> list[Phase]:
         return [phase for phase, _, _, _ in self.procs.values()]
+
+    def stop(self, phase: Phase) -> None:
+        """SIGTERM ``phase``'s worker once (it checkpoints and exits 130); the others go on."""
+        entry = self.procs.get(phase.key)
+        if entry is not None and phase.key not in self.signalled:
+            proc = entry[1]
+            if proc.pid is not None and proc.is_alive():
+                os.kill(proc.pid, signal.SIGTERM)
+                self.signalled.add(phase.key)
 
     def interrupt(self) -> None:
         """SIGTERM each running worker once (it checkpoints and exits 130)."""

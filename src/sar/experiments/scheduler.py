@@ -24,7 +24,7 @@ from collections.abc import Callable, Container, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 from tqdm.auto import tqdm
 
@@ -76,6 +76,14 @@ class Backend(Protocol):
     def interrupt(self) -> None:
         """Ask every submitted phase to checkpoint and stop (queued ones are dropped)."""
         ...
+
+
+@runtime_checkable
+class Stoppable(Protocol):
+    """A backend that can stop one running phase, which checkpoints (the local one): :func:`schedule` gives
+    its slot to a phase that fits before a deadline."""
+
+    def stop(self, phase: Phase) -> None: ...
 
 
 # ---------------------------------------------------------------- one attempt, in the worker
@@ -227,6 +235,10 @@ BUSY_WAIT_S = 10.0
 is started again (a worker costs seconds to start; a phase whose own lock is taken costs nothing to look at,
 and is looked at every round)."""
 
+RECHECK_S = 60.0
+"""With a deadline and every slot taken, how often :func:`schedule` looks for a running phase to stop in
+favour of a ready one that fits (each look reads the running phases' metrics tables)."""
+
 VISIBLE_WAIT_S = 60.0
 """How long a phase whose worker reported it done may take to show its output here (a shared file
 system's attribute cache can hide a file another node just wrote for tens of seconds)."""
@@ -345,12 +357,19 @@ def schedule(
     on_event: Callable[[str, Phase, Outcome], None] | None = None,
     priority: Mapping[Any, int] | None = None,
     deadline: Deadline | None = None,
+    recheck_s: float = RECHECK_S,
 ) -> Outcome:
     """Run ``phases`` on ``backend`` in dependency order and report what happened.
 
     With a ``deadline`` (:mod:`sar.deadline`), the running phases are stopped at its time as on SIGINT, and
     a free slot takes first a ready phase expected to finish before it (of those, by ``priority``), then,
-    when none is ready, any.
+    when none is ready, any. With every slot taken, every ``recheck_s`` a running phase that started as
+    one that fits but is now expected to end after the deadline even at full speed (its estimate, made
+    again as its speed on this machine is measured, :meth:`sar.sweep.Sweep.deadline`) is stopped when a
+    ready phase that fits waits for a slot (a backend that can stop one phase, :class:`Stoppable`: the
+    local one): it checkpoints and waits with the pending phases, behind those that fit, without using up
+    a retry; each phase is stopped so once. A new machine's first choices rest on other machines' speeds,
+    which have been 2-3x off (docs/sweeps.md).
 
     A phase another live process holds is not failed but waits: one whose phase lock is taken is not
     started until it is free (looked at every ``poll_s``); one whose worker found it busy (its run
@@ -421,6 +440,13 @@ def schedule(
         return deadline if backend.capacity is not None and not stop["requested"] else None
 
     fitting: dict[Any, bool] = {}  # of the last ordering, for the start lines
+    started_fitting: set[Any] = set()  # started as expected to finish before the deadline
+    preempted: dict[Any, int] = {}  # phases stopped to give their slot to one that fits: their stops
+    looked = {"at": time.monotonic()}
+
+    def retried() -> set[Any]:
+        """Phases started before, that go first again: not those stopped for one that fits."""
+        return {key for key in outcome.tries if key not in preempted}
 
     def by_fit() -> list[Phase]:
         """``pending`` in the order free slots take it: :func:`fit_order` with a deadline."""
@@ -429,10 +455,49 @@ def schedule(
             return list(pending)
         if len(submitted) >= (backend.capacity or 0):
             return []  # no slot: spare the estimates (each reads a metrics table)
-        order, fits = fit_order(pending, chooser, outcome.tries)
+        order, fits = fit_order(pending, chooser, retried())
         fitting.clear()
         fitting.update(fits)
         return order
+
+    def startable(phase: Phase) -> bool:
+        """Whether the loop above would start ``phase`` now, were a slot free."""
+        needs = [n for n in phase.needs if n in keys]
+        return (
+            all(n in finished for n in needs)
+            and phase.key not in outcome.waiting
+            and time.monotonic() >= not_before.get(phase.key, 0.0)
+            and cannot_start(phase) is None
+            and not _held_elsewhere(phase)
+        )
+
+    def preempt() -> None:
+        """Stop running phases that will not finish before the deadline for ready ones that will (the
+        docstring above)."""
+        chooser = choosing()
+        if chooser is None or not isinstance(backend, Stoppable) or len(submitted) < (backend.capacity or 0):
+            return
+        if time.monotonic() - looked["at"] < recheck_s:
+            return
+        looked["at"] = time.monotonic()
+        late = [
+            p
+            for p in submitted.values()
+            if p.key in started_fitting and p.key not in preempted and chooser.ends_after(p)
+        ]
+        if not late:
+            return
+        order, fits = fit_order(pending, chooser, retried())
+        ready = [p for p in order if fits[p.key] and startable(p)]
+        for running, waiting in zip(late, ready, strict=False):
+            tqdm.write(
+                f"stop   {label(running)}: now expected to end after {chooser.text} at the speeds measured "
+                f"since; its slot goes to {label(waiting)}, which ends before (it checkpoints, and resumes "
+                "when nothing that ends before is ready)",
+                file=sys.stderr,
+            )
+            preempted[running.key] = preempted.get(running.key, 0) + 1
+            backend.stop(running)
 
     try:
         while pending or submitted:
@@ -468,9 +533,12 @@ def schedule(
                     late = ""
                     if (chooser := choosing()) is not None and not fitting.get(phase.key, True):
                         late = f" (ends after {chooser.text}; nothing that ends before is ready)"
+                    elif chooser is not None:
+                        started_fitting.add(phase.key)
                     tqdm.write(f"start  {label(phase)}: {phase.describe()}{late}", file=sys.stderr)
                     pending.remove(phase)
                     start(phase)
+            preempt()
             if not submitted:
                 if stop["requested"] or not pending:
                     break
@@ -493,7 +561,9 @@ def schedule(
                     outcome.busy[phase.key] = outcome.busy.get(phase.key, 0) + 1
                 else:
                     announced.discard(phase.key)
-                tries = outcome.tries[phase.key] - outcome.busy.get(phase.key, 0)  # busy ones are free
+                tries = (  # busy and stopped-for-another ones are free
+                    outcome.tries[phase.key] - outcome.busy.get(phase.key, 0) - preempted.get(phase.key, 0)
+                )
                 if ended.ending is Ending.DONE and _visible(phase):
                     finished.add(phase.key)
                     outcome.done.append(phase)
@@ -506,6 +576,8 @@ def schedule(
                         wait_for(phase, ended.detail or "held by another process")
                 elif stop["requested"] and ended.ending in (Ending.INTERRUPTED, Ending.CRASHED):
                     pending.append(phase)  # stopped on request: resumed by the next invocation
+                elif ended.ending is Ending.INTERRUPTED and phase.key in preempted:
+                    pending.append(phase)  # stopped for a phase that fits: after those, from its checkpoint
                 elif ended.ending in (Ending.INTERRUPTED, Ending.CRASHED) and tries <= retries:
                     outcome.details[phase.key] = ended.detail
                     step = isinstance(phase, TrainPhase) and checkpoint_step(phase.run_dir)
