@@ -194,7 +194,7 @@ def test_a_running_phase_that_will_not_finish_gives_its_slot_to_a_ready_one_that
     looks = {"n": 0}
 
     def clock() -> float:  # the deadline comes once ``grows`` has started again after ``short``: events
-        looks["n"] += estimate.seen()  # (or after 2,000 rounds that saw it: a scheduler that never stops
+        looks["n"] += estimate.seen()  # (or after 2,000 looks that saw it: a scheduler that never stops
         again = short.key.is_file() and len(estimate.pids) == 2  # it fails below rather than hangs)
         return at.timestamp() + (1 if again or looks["n"] > 2000 else -3600)
 

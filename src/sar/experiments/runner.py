@@ -187,14 +187,18 @@ class LocalBackend:
     def running(self) -> list[Phase]:
         return [phase for phase, _, _, _ in self.procs.values()]
 
-    def stop(self, phase: Phase) -> None:
-        """SIGTERM ``phase``'s worker once (it checkpoints and exits 130); the others go on."""
+    def stop(self, phase: Phase) -> bool:
+        """SIGTERM ``phase``'s worker once (it checkpoints and exits 130); the others go on. Whether it was
+        sent (not to a worker that has ended, or was told already)."""
         entry = self.procs.get(phase.key)
-        if entry is not None and phase.key not in self.signalled:
-            proc = entry[1]
-            if proc.pid is not None and proc.is_alive():
-                os.kill(proc.pid, signal.SIGTERM)
-                self.signalled.add(phase.key)
+        if entry is None or phase.key in self.signalled:
+            return False
+        proc = entry[1]
+        if proc.pid is None or not proc.is_alive():
+            return False
+        os.kill(proc.pid, signal.SIGTERM)
+        self.signalled.add(phase.key)
+        return True
 
     def interrupt(self) -> None:
         """SIGTERM each running worker once (it checkpoints and exits 130)."""

@@ -83,7 +83,9 @@ class Stoppable(Protocol):
     """A backend that can stop one running phase, which checkpoints (the local one): :func:`schedule` gives
     its slot to a phase that fits before a deadline."""
 
-    def stop(self, phase: Phase) -> None: ...
+    def stop(self, phase: Phase) -> bool:
+        """Tell ``phase`` to checkpoint and stop; whether it was told (not when it has ended)."""
+        ...
 
 
 # ---------------------------------------------------------------- one attempt, in the worker
@@ -430,6 +432,7 @@ def schedule(
         attempt = len([a for a in read_attempts(phase) if a.get("event") == "start"]) + 1
         outcome.waiting.pop(phase.key, None)
         not_before.pop(phase.key, None)
+        paused.discard(phase.key)
         backend.submit(phase, attempt)
         submitted[phase.key] = phase
         notify("start", phase)
@@ -442,11 +445,13 @@ def schedule(
     fitting: dict[Any, bool] = {}  # of the last ordering, for the start lines
     started_fitting: set[Any] = set()  # started as expected to finish before the deadline
     preempted: dict[Any, int] = {}  # phases stopped to give their slot to one that fits: their stops
+    stopping: set[Any] = set()  # told so, still running: each has a ready phase waiting for its slot
+    paused: set[Any] = set()  # stopped so, not started again since
     looked = {"at": time.monotonic()}
 
     def retried() -> set[Any]:
-        """Phases started before, that go first again: not those stopped for one that fits."""
-        return {key for key in outcome.tries if key not in preempted}
+        """Phases started before, that go first again: not those waiting after a stop for one that fits."""
+        return {key for key in outcome.tries if key not in paused}
 
     def by_fit() -> list[Phase]:
         """``pending`` in the order free slots take it: :func:`fit_order` with a deadline."""
@@ -465,7 +470,6 @@ def schedule(
         needs = [n for n in phase.needs if n in keys]
         return (
             all(n in finished for n in needs)
-            and phase.key not in outcome.waiting
             and time.monotonic() >= not_before.get(phase.key, 0.0)
             and cannot_start(phase) is None
             and not _held_elsewhere(phase)
@@ -488,8 +492,10 @@ def schedule(
         if not late:
             return
         order, fits = fit_order(pending, chooser, retried())
-        ready = [p for p in order if fits[p.key] and startable(p)]
+        ready = [p for p in order if fits[p.key] and startable(p)][len(stopping) :]  # not those promised
         for running, waiting in zip(late, ready, strict=False):
+            if not backend.stop(running):  # it has just ended: the loop below hears how
+                continue
             tqdm.write(
                 f"stop   {label(running)}: now expected to end after {chooser.text} at the speeds measured "
                 f"since; its slot goes to {label(waiting)}, which ends before (it checkpoints, and resumes "
@@ -497,7 +503,7 @@ def schedule(
                 file=sys.stderr,
             )
             preempted[running.key] = preempted.get(running.key, 0) + 1
-            backend.stop(running)
+            stopping.add(running.key)
 
     try:
         while pending or submitted:
@@ -533,8 +539,10 @@ def schedule(
                     late = ""
                     if (chooser := choosing()) is not None and not fitting.get(phase.key, True):
                         late = f" (ends after {chooser.text}; nothing that ends before is ready)"
-                    elif chooser is not None:
+                    if chooser is not None and not late:  # marked afresh at each start
                         started_fitting.add(phase.key)
+                    else:
+                        started_fitting.discard(phase.key)
                     tqdm.write(f"start  {label(phase)}: {phase.describe()}{late}", file=sys.stderr)
                     pending.remove(phase)
                     start(phase)
@@ -554,6 +562,8 @@ def schedule(
             for ended in backend.wait(poll_s):
                 phase = ended.phase
                 del submitted[phase.key]
+                was_stopped = phase.key in stopping
+                stopping.discard(phase.key)
                 busy = ended.ending is Ending.BUSY or (
                     ended.ending is Ending.FAILED and is_busy(ended.detail)
                 )
@@ -576,8 +586,10 @@ def schedule(
                         wait_for(phase, ended.detail or "held by another process")
                 elif stop["requested"] and ended.ending in (Ending.INTERRUPTED, Ending.CRASHED):
                     pending.append(phase)  # stopped on request: resumed by the next invocation
-                elif ended.ending is Ending.INTERRUPTED and phase.key in preempted:
-                    pending.append(phase)  # stopped for a phase that fits: after those, from its checkpoint
+                elif ended.ending is Ending.INTERRUPTED and was_stopped:
+                    paused.add(phase.key)  # stopped for a phase that fits: after those, from its checkpoint,
+                    pending.append(phase)  # and before later entries' runs not started (order: file)
+                    pending[:] = critical_path_order(pending, priority)
                 elif ended.ending in (Ending.INTERRUPTED, Ending.CRASHED) and tries <= retries:
                     outcome.details[phase.key] = ended.detail
                     step = isinstance(phase, TrainPhase) and checkpoint_step(phase.run_dir)
