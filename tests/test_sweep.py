@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from conftest import wait_until
-from sar.experiments.phases import EvalPhase, TrainPhase
+from sar.experiments.phases import EvalPhase, SynergyPhase, TrainPhase
 from sar.mirror import small_files
 from sar.sweep import Sweep, load
 from sar.sweep.spec import SpecError, load_spec, parse_spec
@@ -443,9 +443,21 @@ def test_the_dry_run_costs_apart_the_finished_runs_whose_weights_are_gone(tmp_pa
     assert "not in the hours above" in line and sweep.estimate()[1] == sum(
         p.steps for p in sweep.phases if isinstance(p, TrainPhase) and p is not play
     )
+    assert not any(x.startswith("  made from the old weights") for x in sweep.describe(jobs=1))
+    # its synergies were fitted from the old weights: the plan says to fit them again while nothing uses them
+    fit = next(p for p in sweep.phases if isinstance(p, SynergyPhase))
+    fit.out_dir.mkdir(parents=True)
+    (fit.out_dir / "fit.json").write_text("{}")
+    (made,) = [x for x in sweep.describe(jobs=1) if x.startswith("  made from the old weights")]
+    assert f"reorient/quick/seed0/synergies (nothing has started from it: delete {fit.out_dir} " in made
+    sar = next(p for p in sweep.phases if isinstance(p, TrainPhase) and p.config.method.value == "sar")
+    (sar.run_dir / "checkpoint").mkdir(parents=True)  # SAR-RL has started from them: they stay
+    (sar.run_dir / "checkpoint" / "state.json").write_text(json.dumps({"num_timesteps": 1000}))
+    (made,) = [x for x in sweep.describe(jobs=1) if x.startswith("  made from the old weights")]
+    assert made.endswith("reorient/quick/seed0/synergies (keep it: reorient/quick/seed0/sar started from it)")
     (play.run_dir / "final").mkdir()  # its weights are here: nothing to train again, no line
     assert sweep.to_train_again() == []
-    assert not any(x.startswith("  to train again") for x in sweep.describe(jobs=1))
+    assert not any(x.startswith(("  to train again", "  made from")) for x in sweep.describe(jobs=1))
 
 
 def test_entries_share_their_play_run_and_the_plan_orders_dependencies(tmp_path):

@@ -34,7 +34,8 @@ def weights_gone(run_dir: Path, why: str) -> str | None:
         return None
     return (
         f"{run_dir} is finished but its weights are not here (exported results keep none), and {why}; "
-        f"delete {Path(run_dir) / 'done.json'} to train it again (what was made from it stays as it is)"
+        f"delete {Path(run_dir) / 'done.json'} to train it again (what was made from it stays as it is: "
+        "the dry run's 'made from the old weights' line names it)"
     )
 
 

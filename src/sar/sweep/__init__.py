@@ -313,6 +313,17 @@ class Sweep:
         order = {p.key: i for i, p in enumerate(self.phases)}
         return sorted(again.values(), key=lambda p: order[p.key])
 
+    def made_from(self, runs: list[TrainPhase]) -> list[tuple[Phase, list[Phase]]]:
+        """The finished phases made from the weights of ``runs`` (:meth:`to_train_again`), each with the
+        phases made from it in turn that have started (a checkpoint, or finished): a run trained again is
+        another policy (two trainings of one config and seed on one CPU kind in bf16 parted within 25,000
+        samples, docs/results.md), so a synergy fit of its old weights then no longer comes from the play
+        policy RL+Curr continues. The dry run names them (:meth:`describe`); nothing is deleted here."""
+        keys = {r.key for r in runs}
+        made = [p for p in self.phases if p.done() and keys & set(p.needs)]
+        started = [q for q in self.phases if self.state(q) in ("done", "resume")]
+        return [(p, [q for q in started if p.key in q.needs]) for p in made]
+
     def estimate(self, measured: Speeds | None = None) -> tuple[float, int, str]:
         """Core-hours of training left (:meth:`seconds_left` at :meth:`speeds`, or at ``measured``, what it
         returned), samples left, and where the speed came from. Evaluations, recordings and fits are not
@@ -424,6 +435,17 @@ class Sweep:
                 f"({runs}): finished, but their weights are gone and unfinished phases need them "
                 "(below: cannot start)"
             )
+            for made, started in self.made_from(again):
+                fix = (
+                    f"keep it: {', '.join(map(self.label, started))} started from it"
+                    if started
+                    else f"nothing has started from it: delete {made.key} to make it again from the run "
+                    "trained again, so that every method of its seed continues one play run"
+                )
+                lines.append(
+                    f"  made from the old weights of a run to train again (a run trained again is another "
+                    f"policy): {self.label(made)} ({fix})"
+                )
         waiting = [self.held[p.key] for p in self.held_left()]
         for why in dict.fromkeys(waiting):  # one line per reason, in plan order
             count = _plural(waiting.count(why), "phase", "phases")
