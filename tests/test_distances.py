@@ -18,6 +18,18 @@ from sar.errors import SarError
 from sar.evaluate import EvalResult
 
 COMMITTED = Path(__file__).parent.parent / "docs" / "results" / "locomotion-quick"
+ITEM1 = COMMITTED / "seed0"
+"""Campaign item 1's runs, the ones measured before the fix: the tests read these alone, so the later seeds
+exported beside them (item 5b, made after the fix) do not change what they count."""
+
+
+def _item1_only(folder: str, names: list[str]) -> list[str]:
+    """For :func:`shutil.copytree`: the campaign's other seeds are left out of a copy of COMMITTED."""
+    return [n for n in names if Path(folder) == COMMITTED and n.startswith("seed") and n != ITEM1.name]
+
+
+def _item1_rows(summary: Path) -> list[dict[str, str]]:
+    return [row for row in _rows(summary) if row["seed"] == ITEM1.name.removeprefix("seed")]
 
 
 @pytest.mark.core
@@ -70,7 +82,8 @@ def _old_copy(tmp: Path) -> Path:
     if not COMMITTED.is_dir():
         pytest.skip("docs/results/ not in this checkout")
     old = tmp / "locomotion-quick"
-    shutil.copytree(COMMITTED, old)
+    shutil.copytree(COMMITTED, old, ignore=_item1_only)
+    _write_rows(old / "summary.csv", _item1_rows(old / "summary.csv"))
     for path in old.rglob("eval/*.json"):
         data = json.loads(path.read_text())
         data.pop("distance_version")
@@ -115,10 +128,10 @@ def test_old_distances_are_refused_where_read_and_fixed_once(tmp_path):
     done = fix(tmp_path)
     assert (len(done.evals), len(done.tables), len(done.summaries), done.emptied) == (6, 4, 0, 1)
     assert done.skipped == []
-    for path in COMMITTED.rglob("eval/*.json"):  # the committed files again, exactly
+    for path in ITEM1.rglob("eval/*.json"):  # the committed files again, exactly
         fixed = EvalResult.load(old / path.relative_to(COMMITTED))
         assert fixed.to_json() == EvalResult.load(path).to_json()
-    for path in COMMITTED.rglob("evals.csv"):
+    for path in ITEM1.rglob("evals.csv"):
         ours, theirs = _rows(old / path.relative_to(COMMITTED)), _rows(path)
         if path.parent.name == "e2e":  # a mean that counted an unstable episode as min(0, d): emptied
             assert ours[-1]["eval/distance_m"] == "" and ours[:-1] == theirs[:-1]
@@ -134,7 +147,7 @@ def test_rows_an_old_version_appends_to_a_fixed_table_are_found_and_fixed_row_by
     if not COMMITTED.is_dir():
         pytest.skip("docs/results/ not in this checkout")
     run = tmp_path / "locomotion-quick" / "seed0" / "sar"
-    shutil.copytree(COMMITTED / "seed0" / "sar", run)
+    shutil.copytree(ITEM1 / "sar", run)
     table = run / "evals.csv"
     rows = _rows(table)
     header = list(rows[0])
@@ -163,7 +176,7 @@ def test_a_summary_of_old_distances_is_rewritten_from_the_fixed_evaluations(tmp_
     _write_rows(summary, rows)
     done = fix(tmp_path)
     assert done.summaries == [summary]
-    fixed, committed = _rows(summary), _rows(COMMITTED / "summary.csv")
+    fixed, committed = _rows(summary), _item1_rows(COMMITTED / "summary.csv")
     assert [float(r["distance_m"]) for r in fixed] == [float(r["distance_m"]) for r in committed]
     assert np.all([float(r["distance_m"]) > 0 for r in fixed])  # item 1's policies all moved forward
     assert fix(tmp_path, dry_run=True).changed is False
