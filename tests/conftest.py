@@ -247,6 +247,27 @@ read a copy of just these, so the campaign's folders, exported into docs/results
 change what those tests expect."""
 
 
+LEGS_ITEM1 = Path(__file__).parent.parent / "docs" / "results" / "locomotion-quick"
+"""Campaign item 1's legs folder (locomotion at quick); its seed 0 is item 1, the later seeds (item 5b)
+are exported beside it."""
+
+
+def copy_legs_item1(to: Path) -> Path:
+    """A copy of :data:`LEGS_ITEM1` with seed 0 alone (skips when this checkout has no docs/results), so the
+    later seeds exported beside it do not change what the tests of item 1's runs count."""
+    import shutil
+
+    if not LEGS_ITEM1.is_dir():
+        pytest.skip("docs/results/ not in this checkout")
+
+    def other_seeds(folder: str, names: list[str]) -> list[str]:
+        top = Path(folder) == LEGS_ITEM1
+        return [n for n in names if top and n.startswith("seed") and n != "seed0"]
+
+    shutil.copytree(LEGS_ITEM1, to, ignore=other_seeds)
+    return to
+
+
 @pytest.fixture(scope="session")
 def legacy_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A copy of :data:`LEGACY_RESULTS` from docs/results (skips when this checkout has no docs/results)."""

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import copy_legs_item1
 from sar.errors import SarError
 from sar.evaluate import EpisodeRecord, EvalResult
 from sar.report.claims import (
@@ -256,25 +257,9 @@ def test_sar_claims_into_a_document_and_its_check(tmp_path):
     assert refused.returncode == 2 and "needs one claims block" in refused.stderr
 
 
-def _copy_item1(to: Path) -> None:
-    """Campaign item 1's legs folder (locomotion at quick, seed 0) from docs/results, without the later seeds
-    exported beside it (item 5b): the tests below are about one seed's runs."""
-    import shutil
-
-    source = Path(__file__).parents[1] / "docs/results/locomotion-quick"
-    if not source.is_dir():
-        pytest.skip("docs/results/ not in this checkout")
-    shutil.copytree(
-        source, to, ignore=lambda d, names: [n for n in names if Path(d) == source and n in SEEDS_1_2]
-    )
-
-
-SEEDS_1_2 = ("seed1", "seed2")
-
-
 def test_an_evaluation_of_one_repeated_episode_is_said_to_have_no_interval(tmp_path):
     # the campaign's legs runs: on myoLegWalk-v0 every reset is alike, so 50 deterministic episodes are one
-    _copy_item1(tmp_path / "locomotion-quick")
+    copy_legs_item1(tmp_path / "locomotion-quick")
     rows = {r.claim.key: r for r in claims_table(find_experiments(tmp_path))}
     flat = [r for r in rows.values() if "flat" in r.claim.text]
     rough = [r for r in rows.values() if "rough" in r.claim.text and "zero-shot" in r.claim.text]
@@ -285,7 +270,7 @@ def test_an_evaluation_of_one_repeated_episode_is_said_to_have_no_interval(tmp_p
 def test_results_are_read_beside_a_live_run_that_rotates_its_checkpoints(tmp_path):
     import shutil
 
-    _copy_item1(tmp_path / "locomotion-quick")
+    copy_legs_item1(tmp_path / "locomotion-quick")
     (before,) = find_experiments(tmp_path)
     # a run being written: its checkpoints (whatever they hold) are not results, and are not entered
     e2e = tmp_path / "locomotion-quick/seed0/e2e"
@@ -429,7 +414,7 @@ def test_a_run_copied_into_another_seeds_folder_is_refused(tmp_path):
 
     from sar.errors import SarError
 
-    _copy_item1(tmp_path / "loc")
+    copy_legs_item1(tmp_path / "loc")
     shutil.copytree(tmp_path / "loc/seed0/e2e", tmp_path / "loc/seed1/e2e")
     with pytest.raises(SarError, match=r"config\.yaml says seed 0 but the run is under seed1/"):
         find_experiments(tmp_path)

@@ -13,19 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import LEGS_ITEM1, copy_legs_item1
 from sar.distances import LEGACY_MARKER, VERSION_COLUMN, check_run, check_table, fix, row_is_current
 from sar.errors import SarError
 from sar.evaluate import EvalResult
 
-COMMITTED = Path(__file__).parent.parent / "docs" / "results" / "locomotion-quick"
+COMMITTED = LEGS_ITEM1
 ITEM1 = COMMITTED / "seed0"
-"""Campaign item 1's runs, the ones measured before the fix: the tests read these alone, so the later seeds
-exported beside them (item 5b, made after the fix) do not change what they count."""
-
-
-def _item1_only(folder: str, names: list[str]) -> list[str]:
-    """For :func:`shutil.copytree`: the campaign's other seeds are left out of a copy of COMMITTED."""
-    return [n for n in names if Path(folder) == COMMITTED and n.startswith("seed") and n != ITEM1.name]
+"""Campaign item 1's runs, the ones measured before the fix: the tests read these alone
+(:func:`conftest.copy_legs_item1`), so the later seeds exported beside them (item 5b, made after the fix)
+do not change what they count."""
 
 
 def _item1_rows(summary: Path) -> list[dict[str, str]]:
@@ -79,10 +76,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
 def _old_copy(tmp: Path) -> Path:
     """The committed legs results as a version before the fix wrote them: every distance negated, no
     ``distance_version`` and no version column; one evals.csv row given an unstable episode."""
-    if not COMMITTED.is_dir():
-        pytest.skip("docs/results/ not in this checkout")
-    old = tmp / "locomotion-quick"
-    shutil.copytree(COMMITTED, old, ignore=_item1_only)
+    old = copy_legs_item1(tmp / "locomotion-quick")
     _write_rows(old / "summary.csv", _item1_rows(old / "summary.csv"))
     for path in old.rglob("eval/*.json"):
         data = json.loads(path.read_text())
